@@ -61,23 +61,32 @@ def backtracking_armijo(
     shrink: float = 0.5,
     c1: float = 1e-4,
     max_evaluations: int = 50,
+    accept: Callable[[float, float], bool] | None = None,
 ) -> LineSearchResult:
     """Backtracking: α = step0, shrink·α, ... until the Armijo (sufficient decrease) condition
-    φ(α) ≤ φ(0) + c1 α φ'(0) holds (Nocedal & Wright Algorithm 3.1)."""
+
+        φ(α) ≤ φ(0) + c1 α φ'(0)
+
+    holds (Nocedal & Wright Algorithm 3.1) and, if given, ``accept(α, φ(α))`` is true — an extra
+    acceptance test in the spirit of ``scipy.optimize.line_search``'s ``extra_condition`` (the natural
+    gradient's "sampled KL ≤ ε", lecture §3.4). A trial whose φ(α) is not finite is rejected and
+    shortened, as a step outside the objective's domain."""
     _check_start(phi0, derphi0, c1)
     if not 0 < shrink < 1:
         raise ValueError(f"shrink must lie in (0, 1), got {shrink}")
-    if not step0 > 0:
-        raise ValueError(f"step0 must be positive, got {step0}")
+    if not (np.isfinite(step0) and step0 > 0):
+        raise ValueError(f"step0 must be positive and finite, got {step0}")
+    if int(max_evaluations) != max_evaluations or max_evaluations < 1:
+        raise ValueError(f"max_evaluations must be a positive integer, got {max_evaluations!r}")
     alpha, history = float(step0), []
-    for i in range(1, max_evaluations + 1):
+    for i in range(1, int(max_evaluations) + 1):
         value = float(phi(alpha))
         history.append((alpha, value))
-        if value <= phi0 + c1 * alpha * derphi0:
+        if value <= phi0 + c1 * alpha * derphi0 and (accept is None or accept(alpha, value)):
             return LineSearchResult(alpha, value, None, i, 0, True, "Armijo condition satisfied", history)
         alpha *= shrink
-    return LineSearchResult(history[-1][0], history[-1][1], None, max_evaluations, 0, False,
-                            f"no Armijo step after {max_evaluations} evaluations", history)
+    return LineSearchResult(history[-1][0], history[-1][1], None, int(max_evaluations), 0, False,
+                            f"no acceptable step after {int(max_evaluations)} evaluations", history)
 
 
 def _cubic_min(a: float, fa: float, fpa: float, b: float, fb: float, c: float, fc: float) -> float | None:

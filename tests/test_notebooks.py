@@ -32,11 +32,10 @@ def test_committed_without_outputs(path):
 
 
 @pytest.mark.parametrize("path", EXECUTED, ids=lambda p: str(p.relative_to(ROOT)))
-def test_executes_in_a_fresh_kernel(path, monkeypatch):
-    monkeypatch.setenv("MPLBACKEND", "agg")  # as in a headless shell: the figures must still be rendered
+def test_executes_in_a_fresh_kernel(path, executed):
     # The per-cell timeout only guards against a hang; how long each notebook takes is what
     # `course build` prints (a timed assertion would fail on a loaded machine, not on slow code).
-    result = notebooks.execute(path, timeout=300)
+    result = executed(path)
     errors = [o for c in result.notebook.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors
     if path.parent.name == "notebooks":
