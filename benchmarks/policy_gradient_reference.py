@@ -18,7 +18,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import course.policy_gradient.envs  # noqa: F401  (registers course/...)
+import course.policy_gradient.envs as course_envs
 from course.policy_gradient import finite_differences as fdm
 from course.policy_gradient import likelihood_ratio as lr
 from course.policy_gradient import lqr
@@ -27,7 +27,8 @@ from course.policy_gradient import training as T
 from course.policy_gradient.policies import LinearGaussianPolicy, LogisticPolicy, SoftmaxPolicy
 from course.policy_gradient.rollouts import evaluate_policy, make_sampler, rollout_vector_env
 
-CARTPOLE_SCALE = np.array([2.4, 2.0, 0.21, 2.0])  # fixed: termination bounds of x, θ (12° = 0.21 rad); velocities ~2
+gym.register_envs(course_envs)  # course/Throw-v0, course/PendulumSwingUp-v0
+CARTPOLE_SCALE = course_envs.CARTPOLE_STATE_SCALE
 
 # CartPole natural gradient, fixed for every seed (chosen on seeds 100-119, reported on 0-9):
 # 2-action policy with one logit difference (LogisticPolicy, K = 5, non-singular Fisher), GPOMDP gradient with the
@@ -38,7 +39,7 @@ NPG_EPSILON, NPG_DAMPING, NPG_EPISODES = 0.005, 0.3, 10
 
 
 def lqr_gradient_errors(task: lqr.LQR, theta: np.ndarray, budgets=(10, 100, 1000, 10000), reps: int = 20) -> None:
-    pol = LinearGaussianPolicy(task.n_states, task.n_actions, task.W)
+    pol = task.policy
     truth = lqr.return_gradient(task, theta)
     nat_truth = np.linalg.solve(lqr.fisher_matrix(task, theta), truth)
     print(f"\n(1a) {task.name}: relative gradient error ‖ĝ - ∇J‖/‖∇J‖ (mean of {reps} repetitions) vs roll-outs per estimate")
@@ -63,7 +64,7 @@ def lqr_gradient_errors(task: lqr.LQR, theta: np.ndarray, budgets=(10, 100, 1000
 
 def lqr_iterations(task: lqr.LQR, n_rollouts: int = 100, max_iter: int = 5000, seed: int = 0) -> dict:
     """Iterations (and roll-outs) until (J* - J(θ))/|J*| ≤ 1%, closed-form J of the iterate."""
-    pol = LinearGaussianPolicy(task.n_states, task.n_actions, task.W)
+    pol = task.policy
     jstar = lqr.optimal_return(task)
     gap = lambda th: -(jstar - lqr.expected_return(task, th)) / abs(jstar)
 
@@ -74,9 +75,7 @@ def lqr_iterations(task: lqr.LQR, n_rollouts: int = 100, max_iter: int = 5000, s
             h = T.train(est, np.zeros(task.n_params), rule, iters, evaluate=gap, target=-0.01)
         except ValueError:  # an unstable iterate (J = -inf for infinite horizon) counts as failure
             return None, None
-        if h.diverged or h.solved_at is None:
-            return None, h
-        return h.solved_at + 1, h
+        return (h.nit, h) if h.success else (None, h)
 
     sampler = lambda rng: make_sampler(task, pol, rng, n_rollouts)
     out = {}
@@ -112,25 +111,25 @@ def lqr_iterations_single(task, pol, gap, alpha, n_rollouts, max_iter, seed):
             h = T.train(est, np.zeros(task.n_params), T.constant_step(alpha), max_iter, evaluate=gap, target=-0.01)
     except ValueError:
         return None, None
-    return (None, h) if (h.diverged or h.solved_at is None) else (h.solved_at + 1, h)
+    return (h.nit, h) if h.success else (None, h)
 
 
 # ----------------------------------------------------------------------------- CartPole
 def cartpole_run(seed: int, method: str, max_env_steps: int = 50_000):
     rng = np.random.default_rng(seed)
     erng = np.random.default_rng(seed + 1000)
-    pol = SoftmaxPolicy(4, 2, obs_scale=CARTPOLE_SCALE)
+    pol = SoftmaxPolicy(4, 2, state_scale=CARTPOLE_SCALE)
     eval_env = gym.make_vec("CartPole-v1", 100, vectorization_mode="vector_entry_point")
     evaluate = lambda th: evaluate_policy(eval_env, pol, th, erng, 100).mean()
     if method in ("npg", "npg-undamped"):
-        pol = LogisticPolicy(4, obs_scale=CARTPOLE_SCALE)
+        pol = LogisticPolicy(4, state_scale=CARTPOLE_SCALE)
         env = gym.make_vec("CartPole-v1", NPG_EPISODES, vectorization_mode="vector_entry_point")
         sample = lambda th: rollout_vector_env(env, pol, th, rng, gamma=1.0)
         est = T.npg_estimator(sample, pol, "gpomdp", "state", fisher_kind="policy", normalize="step",
                               damping=NPG_DAMPING if method == "npg" else 1e-3)
         rule = T.kl_step(NPG_EPSILON)
     elif method == "gpomdp-logistic":
-        pol = LogisticPolicy(4, obs_scale=CARTPOLE_SCALE)
+        pol = LogisticPolicy(4, state_scale=CARTPOLE_SCALE)
         env = gym.make_vec("CartPole-v1", NPG_EPISODES, vectorization_mode="vector_entry_point")
         sample = lambda th: rollout_vector_env(env, pol, th, rng, gamma=1.0)
         est = T.lr_estimator(sample, pol, "gpomdp", "state")
@@ -176,7 +175,7 @@ def cartpole_table(seeds=range(10), only: tuple[str, ...] | None = None) -> dict
             st, wall, h = cartpole_run(s, method)
             steps.append(np.inf if st is None else st)
             walls.append(wall)
-            train_walls.append(h.wall_time[h.solved_at] if h.solved_at is not None else np.nan)
+            train_walls.append(h.wall_time[-1] if h.success else np.nan)
         steps = np.array(steps)
         solved = np.isfinite(steps)
         with np.errstate(invalid="ignore"):

@@ -2,15 +2,20 @@
 
 Modules, one per idea of the lecture:
 
-* :mod:`.lqr` — the linear-quadratic regulator whose J, ∇J and Fisher matrix are known in closed form;
-* :mod:`.policies` — linear Gaussian and softmax policies with their scores and Fisher matrices;
-* :mod:`.rollouts` — batched roll-outs (Gymnasium vector envs, numpy LQR) into :class:`Trajectories`;
+* :mod:`.lqr` — the linear-quadratic regulator whose J, ∇J and Fisher matrix are known in closed form,
+  its policy (``task.policy``) and its batched simulator (:func:`.lqr.simulate`);
+* :mod:`.policies` — linear Gaussian, softmax and logistic policies with their scores, Fisher matrices, KL;
+* :mod:`.rollouts` — batched roll-outs of Gymnasium vector envs into :class:`Trajectories`, samplers;
 * :mod:`.finite_differences` — §3.2, regression on perturbations;
 * :mod:`.reparameterization` — §3.2 box, chain-rule Hessian, conditioning, invariance;
 * :mod:`.likelihood_ratio` — §3.3, REINFORCE and GPOMDP with baselines;
-* :mod:`.natural_gradient` — §3.4, Fisher matrix, regularised solve, KL step, line search;
-* :mod:`.training` — one training loop for all estimators, with its history;
-* :mod:`.envs` — pymunk tasks registered as ``course/Throw-v0`` and ``course/PendulumSwingUp-v0``.
+* :mod:`.natural_gradient` — §3.4, Fisher matrix, regularised solve, KL step, KL line search;
+* :mod:`.training` — one training loop for all estimators and step rules, with its history;
+* :mod:`.envs` — pymunk tasks registered as ``course/Throw-v0`` and ``course/PendulumSwingUp-v0``,
+  and CartPole's state scale.
+
+Every public function refuses bad input (NaN, complex, wrong shapes, zero counts, non-generators)
+with a ``ValueError`` that names the parameter.
 """
 
 from .trajectories import GradientEstimate, Trajectories

@@ -17,9 +17,19 @@ from typing import Callable, Literal
 
 import numpy as np
 
+from ._validation import count, generator, number, option, real_array
 from .trajectories import GradientEstimate, Trajectories
 
-__all__ = ["perturbations", "regression_gradient", "finite_difference_gradient", "optimal_perturbation_size"]
+__all__ = [
+    "perturbations",
+    "regression_gradient",
+    "finite_difference_gradient",
+    "optimal_perturbation_size",
+    "central_differences",
+]
+
+KINDS = ("gaussian", "rademacher", "antithetic", "coordinate")
+METHODS = ("forward", "central")
 
 
 def perturbations(
@@ -34,16 +44,17 @@ def perturbations(
     ``"gaussian"``: ``δθ_i ~ N(0, scale² I)``; ``"rademacher"``: ``±scale`` entries;
     ``"antithetic"``: Gaussian pairs ``±δθ`` (then ``ΔΘᵀ1 = 0`` and the noise of ``J_ref`` cancels
     from the regression); ``"coordinate"``: ``±scale·e_k`` for every k (I = 2K, the textbook scheme).
-    ``scale`` may be a vector (one size per parameter).
+    ``scale`` may be a vector (one size per parameter), finite and positive.
     """
-    if n_params < 1:
-        raise ValueError(f"n_params must be positive, got {n_params}")
-    i = 2 * n_params if n_perturbations is None else int(n_perturbations)
+    n_params = count("n_params", n_params)
+    generator(rng)
+    i = 2 * n_params if n_perturbations is None else count("n_perturbations", n_perturbations)
     if i < n_params:
         raise ValueError(f"need at least K = {n_params} perturbations for the regression, got {i}")
-    s = np.broadcast_to(np.asarray(scale, dtype=float), (n_params,))
-    if np.any(s <= 0):
-        raise ValueError("perturbation scale must be positive")
+    s = real_array("scale", scale)
+    if s.shape not in ((), (n_params,)) or not np.all(s > 0):
+        raise ValueError(f"scale must be a positive number or {n_params} positive numbers, got {s}")
+    option("kind", kind, KINDS)
     if kind == "gaussian":
         d = rng.standard_normal((i, n_params))
     elif kind == "rademacher":
@@ -53,21 +64,19 @@ def perturbations(
             raise ValueError(f"antithetic perturbations come in ± pairs: n_perturbations must be even, got {i}")
         half = rng.standard_normal((i // 2, n_params))
         d = np.concatenate([half, -half])
-    elif kind == "coordinate":
+    else:
         if i % (2 * n_params):
             raise ValueError(f"coordinate perturbations need a multiple of 2K = {2 * n_params}, got {i}")
         eye = np.eye(n_params)
         d = np.tile(np.concatenate([eye, -eye]), (i // (2 * n_params), 1))
-    else:
-        raise ValueError(f"kind must be 'gaussian', 'rademacher', 'antithetic' or 'coordinate', got {kind!r}")
     return d * s
 
 
 def regression_gradient(delta_theta: np.ndarray, delta_j: np.ndarray, cov_delta_j: np.ndarray | None = None):
     """``g = (ΔΘᵀΔΘ)⁻¹ ΔΘᵀ ΔĴ`` by least squares, and its covariance ``P Cov(ΔĴ) Pᵀ``,
     ``P = (ΔΘᵀΔΘ)⁻¹ΔΘᵀ`` (lecture §3.2). Returns ``(g, cov_g)`` (``cov_g`` None without ``cov_delta_j``)."""
-    dt = np.asarray(delta_theta, dtype=float)
-    dj = np.asarray(delta_j, dtype=float)
+    dt = real_array("delta_theta", delta_theta)
+    dj = real_array("delta_j", delta_j)
     if dt.ndim != 2 or dj.shape != (dt.shape[0],):
         raise ValueError(f"delta_theta must be (I, K) and delta_j (I,), got {dt.shape} and {dj.shape}")
     if np.linalg.matrix_rank(dt) < dt.shape[1]:
@@ -79,14 +88,17 @@ def regression_gradient(delta_theta: np.ndarray, delta_j: np.ndarray, cov_delta_
     return g, p @ cov_delta_j @ p.T
 
 
-def _evaluate(evaluate, theta) -> tuple[float, float, int]:
-    """Mean return, variance of that mean, env steps."""
+def _evaluate(evaluate, theta) -> tuple[float, float, int, float]:
+    """Mean return Ĵ, variance of that mean, env steps, mean undiscounted return (NaN for a float)."""
     out = evaluate(theta)
     if isinstance(out, Trajectories):
         r = out.returns
         var = r.var(ddof=1) / len(r) if len(r) > 1 else 0.0
-        return float(r.mean()), float(var), out.n_steps
-    return float(out), 0.0, 0
+        return float(r.mean()), float(var), out.n_steps, float(out.undiscounted_returns.mean())
+    try:
+        return number("evaluate(theta)", out), 0.0, 0, float("nan")
+    except ValueError as e:
+        raise ValueError(f"{e} at theta = {theta}: evaluate must return a finite return or a Trajectories batch") from None
 
 
 def finite_difference_gradient(
@@ -98,33 +110,34 @@ def finite_difference_gradient(
     """Finite-difference regression gradient (lecture §3.2).
 
     ``evaluate(θ)`` returns a batch of roll-outs at θ (their mean discounted return is ``Ĵ(θ)``) or an
-    exact float ``J(θ)``. Forward: ``δĴ_i = Ĵ(θ+δθ_i) - Ĵ(θ)`` regressed on ``δθ_i`` (I + 1 batches);
-    central: ``δĴ_i = Ĵ(θ+δθ_i) - Ĵ(θ-δθ_i)`` regressed on ``2δθ_i`` (2I batches). The standard error
-    assumes independent batches (it is wrong under common random numbers).
+    exact float ``J(θ)``.
+
+    Forward: ``δĴ_i = Ĵ(θ+δθ_i) - Ĵ(θ)`` regressed on ``δθ_i`` (I + 1 batches); central:
+    ``δĴ_i = Ĵ(θ+δθ_i) - Ĵ(θ-δθ_i)`` regressed on ``2δθ_i`` (2I batches).
+
+    The standard error assumes independent batches (it is wrong under common random numbers).
     """
-    theta = np.asarray(theta, dtype=float)
-    dt = np.asarray(delta_theta, dtype=float)
-    if dt.ndim != 2 or dt.shape[1] != theta.shape[0]:
-        raise ValueError(f"delta_theta must have shape (I, {theta.shape[0]}), got {dt.shape}")
+    theta = real_array("theta", theta)
+    dt = real_array("delta_theta", delta_theta)
+    if theta.ndim != 1 or dt.ndim != 2 or dt.shape[1] != theta.shape[0]:
+        raise ValueError(f"theta must be a vector (K,) and delta_theta (I, K); got {theta.shape} and {dt.shape}")
+    option("method", method, METHODS)
     plus = [_evaluate(evaluate, theta + d) for d in dt]
     jp = np.array([p[0] for p in plus])
     vp = np.array([p[1] for p in plus])
     steps = sum(p[2] for p in plus)
     mean_return = float("nan")
     if method == "forward":
-        jr, vr, sr = _evaluate(evaluate, theta)
+        jr, vr, sr, mean_return = _evaluate(evaluate, theta)
         steps += sr
-        mean_return = jr
         dj, x = jp - jr, dt
         cov = np.diag(vp) + vr
-    elif method == "central":
+    else:
         minus = [_evaluate(evaluate, theta - d) for d in dt]
         jm = np.array([m[0] for m in minus])
         steps += sum(m[2] for m in minus)
         dj, x = jp - jm, 2 * dt
         cov = np.diag(vp + np.array([m[1] for m in minus]))
-    else:
-        raise ValueError(f"method must be 'forward' or 'central', got {method!r}")
     g, cov_g = regression_gradient(x, dj, cov)
     return GradientEstimate(g, np.sqrt(np.clip(np.diag(cov_g), 0, None)), n_env_steps=steps, mean_return=mean_return,
                             info={"estimator": f"fd-{method}", "delta_j": dj})
@@ -137,10 +150,22 @@ def optimal_perturbation_size(noise_std: float, derivative_bound: float, method:
     central: error ``≈ h² M₃/6 + σ/h``, minimised at ``h* = (3σ/M₃)^{1/3}`` (``M₃`` bounds ``|J'''|``).
     ``σ`` is the standard deviation of one estimate ``Ĵ``.
     """
-    if noise_std < 0 or derivative_bound <= 0:
-        raise ValueError("noise_std must be ≥ 0 and derivative_bound > 0")
-    if method == "forward":
-        return 2.0 * np.sqrt(noise_std / derivative_bound)
-    if method == "central":
-        return float(np.cbrt(3.0 * noise_std / derivative_bound))
-    raise ValueError(f"method must be 'forward' or 'central', got {method!r}")
+    noise_std = number("noise_std", noise_std, 0.0)
+    derivative_bound = number("derivative_bound", derivative_bound, 0.0, low_open=True)
+    if option("method", method, METHODS) == "forward":
+        return float(2.0 * np.sqrt(noise_std / derivative_bound))
+    return float(np.cbrt(3.0 * noise_std / derivative_bound))
+
+
+def central_differences(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """``(f(x + h e_i) - f(x - h e_i)) / 2h`` for every coordinate i: the O(h²) central difference of
+    §3.2 with exact evaluations, for checking closed forms (gradients, Jacobians, and Hessians as the
+    Jacobian of a gradient). Shape ``f(x).shape + x.shape``: the derivative axes come last."""
+    x = real_array("x", x)
+    h = number("h", h, 0.0, low_open=True)
+    cols = []
+    for i in range(x.size):
+        e = np.zeros_like(x)
+        e.flat[i] = h
+        cols.append((np.asarray(f(x + e), dtype=float) - np.asarray(f(x - e), dtype=float)) / (2 * h))
+    return np.stack(cols, axis=-1).reshape(np.shape(cols[0]) + x.shape)

@@ -19,6 +19,7 @@ from typing import Literal
 
 import numpy as np
 
+from ._validation import option, real_array
 from .policies import Policy
 from .trajectories import GradientEstimate, Trajectories, rewards_to_go
 
@@ -41,10 +42,12 @@ def step_scores(policy: Policy, theta: np.ndarray, traj: Trajectories) -> np.nda
     return s * traj.masks[..., None]
 
 
-def _mean_and_stderr(terms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _estimate(terms: np.ndarray, traj: Trajectories, **info) -> GradientEstimate:
+    """The mean of the per-roll-out terms ``(N, K)`` and its standard error (∞ for a single roll-out)."""
     n = terms.shape[0]
     se = terms.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else np.full(terms.shape[1:], np.inf)
-    return terms.mean(axis=0), se
+    return GradientEstimate(terms.mean(axis=0), se, n_env_steps=traj.n_steps,
+                            mean_return=float(traj.undiscounted_returns.mean()), info=info)
 
 
 def optimal_baseline(scores_sum: np.ndarray, returns: np.ndarray) -> np.ndarray:
@@ -57,14 +60,11 @@ def optimal_baseline(scores_sum: np.ndarray, returns: np.ndarray) -> np.ndarray:
 
 def _baseline_value(baseline: Baseline, shape: tuple[int, ...], constant, optimal) -> np.ndarray:
     if isinstance(baseline, str):
+        option("baseline", baseline, ("none", "constant", "optimal"))
         if baseline == "none":
             return np.zeros(shape)
-        if baseline == "constant":
-            return np.broadcast_to(constant(), shape)
-        if baseline == "optimal":
-            return optimal()
-        raise ValueError(f"baseline must be 'none', 'constant', 'optimal' or an array, got {baseline!r}")
-    b = np.asarray(baseline, dtype=float)
+        return np.broadcast_to(constant(), shape) if baseline == "constant" else optimal()
+    b = real_array("baseline", baseline)
     try:
         return np.broadcast_to(b, shape)
     except ValueError:
@@ -81,9 +81,7 @@ def reinforce(scores: np.ndarray, traj: Trajectories, baseline: Baseline = "none
     s = scores.sum(axis=1)
     ret = traj.returns
     b = _baseline_value(baseline, (s.shape[1],), lambda: ret.mean(), lambda: optimal_baseline(s, ret))
-    g, se = _mean_and_stderr(s * (ret[:, None] - b[None, :]))
-    return GradientEstimate(g, se, n_env_steps=traj.n_steps, mean_return=float(traj.undiscounted_returns.mean()),
-                            info={"baseline": np.array(b), "estimator": "reinforce"})
+    return _estimate(s * (ret[:, None] - b[None, :]), traj, baseline=np.array(b), estimator="reinforce")
 
 
 def optimal_gpomdp_baseline(cum_scores: np.ndarray, weighted_rewards: np.ndarray) -> np.ndarray:
@@ -128,16 +126,11 @@ def gpomdp(scores: np.ndarray, traj: Trajectories, baseline: Baseline = "none") 
     n, t, k = scores.shape
     if isinstance(baseline, str) and baseline == "state":
         adv = rewards_to_go(traj.rewards, traj.masks, traj.gamma) - state_baseline(traj)
-        g, se = _mean_and_stderr(np.einsum("ntk,nt->nk", scores, adv))
-        return GradientEstimate(g, se, n_env_steps=traj.n_steps, mean_return=float(traj.undiscounted_returns.mean()),
-                                info={"baseline": "state", "estimator": "gpomdp"})
+        return _estimate(np.einsum("ntk,nt->nk", scores, adv), traj, baseline="state", estimator="gpomdp")
     rho = traj.rewards * traj.masks * traj.gamma ** np.arange(t)
     c = np.cumsum(scores, axis=1)
     b = _baseline_value(baseline, (t, k), lambda: rho.mean(axis=0)[:, None], lambda: optimal_gpomdp_baseline(c, rho))
-    terms = np.einsum("ntk,ntk->nk", c, rho[..., None] - b[None])
-    g, se = _mean_and_stderr(terms)
-    return GradientEstimate(g, se, n_env_steps=traj.n_steps, mean_return=float(traj.undiscounted_returns.mean()),
-                            info={"baseline": np.array(b), "estimator": "gpomdp"})
+    return _estimate(np.einsum("ntk,ntk->nk", c, rho[..., None] - b[None]), traj, baseline=np.array(b), estimator="gpomdp")
 
 
 def likelihood_ratio_gradient(
@@ -146,11 +139,12 @@ def likelihood_ratio_gradient(
     traj: Trajectories,
     method: Literal["reinforce", "gpomdp"] = "gpomdp",
     baseline: Baseline = "optimal",
+    scores: np.ndarray | None = None,
 ) -> GradientEstimate:
-    """``∇_θ J`` from one batch of roll-outs at θ: :func:`reinforce` or :func:`gpomdp` (lecture §3.3)."""
-    scores = step_scores(policy, theta, traj)
-    if method == "reinforce":
-        return reinforce(scores, traj, baseline)
-    if method == "gpomdp":
-        return gpomdp(scores, traj, baseline)
-    raise ValueError(f"method must be 'reinforce' or 'gpomdp', got {method!r}")
+    """``∇_θ J`` from one batch of roll-outs at θ: :func:`reinforce` or :func:`gpomdp` (lecture §3.3).
+
+    ``scores``: the batch's :func:`step_scores`, if already computed (the natural gradient reuses them).
+    """
+    option("method", method, ("reinforce", "gpomdp"))
+    scores = step_scores(policy, theta, traj) if scores is None else scores
+    return (reinforce if method == "reinforce" else gpomdp)(scores, traj, baseline)

@@ -33,7 +33,9 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from .trajectories import Trajectories
+from ._validation import count, generator, matrix, number, option, real_array
+from .policies import LinearGaussianPolicy, Policy
+from .trajectories import Trajectories, discounted_returns
 
 __all__ = [
     "LQR",
@@ -52,20 +54,11 @@ __all__ = [
 ]
 
 
-def _as_matrix(name: str, value, shape: tuple[int, int]) -> np.ndarray:
-    arr = np.atleast_2d(np.asarray(value, dtype=float))
-    if arr.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite")
-    return arr
-
-
 def _check_psd(name: str, m: np.ndarray, strict: bool) -> None:
     if not np.allclose(m, m.T, atol=1e-12 * max(1.0, np.abs(m).max())):
         raise ValueError(f"{name} must be symmetric")
     lo = np.linalg.eigvalsh(m).min()
-    if (strict and lo <= 0) or (not strict and lo < -1e-12 * max(1.0, np.abs(m).max())):
+    if not (lo > 0 if strict else lo >= -1e-12 * max(1.0, np.abs(m).max())):
         raise ValueError(f"{name} must be positive {'definite' if strict else 'semi-definite'}, min eigenvalue {lo:g}")
 
 
@@ -75,6 +68,8 @@ class LQR:
 
     ``W`` is the covariance of the policy's exploration noise (fixed, not learned); ``horizon`` is the
     number of steps H (``None``: infinite, then ``gamma < 1`` is required); ``process_noise`` is Σ_w.
+    The task hands out its policy, :attr:`policy`, the linear Gaussian policy ``N(θx, W)`` whose
+    return, gradient and Fisher matrix the functions of this module give in closed form.
     """
 
     A: np.ndarray
@@ -90,33 +85,29 @@ class LQR:
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        a = np.atleast_2d(np.asarray(self.A, dtype=float))
+        a = np.atleast_2d(real_array("A", self.A))
         if a.ndim != 2 or a.shape[0] != a.shape[1]:
             raise ValueError(f"A must be square, got shape {a.shape}")
         n = a.shape[0]
-        b = np.asarray(self.B, dtype=float)
-        b = b.reshape(n, -1) if b.ndim < 2 else b
+        b = real_array("B", self.B)
+        b = b.reshape(n, -1) if b.ndim < 2 and b.size % n == 0 else b
+        if b.ndim != 2 or b.shape[0] != n or b.shape[1] < 1:
+            raise ValueError(f"B must have shape ({n}, m), got {b.shape}")
         m = b.shape[1]
-        object.__setattr__(self, "A", _as_matrix("A", a, (n, n)))
-        object.__setattr__(self, "B", _as_matrix("B", b, (n, m)))
-        object.__setattr__(self, "Q", _as_matrix("Q", self.Q, (n, n)))
-        object.__setattr__(self, "R", _as_matrix("R", self.R, (m, m)))
-        object.__setattr__(self, "Sigma0", _as_matrix("Sigma0", self.Sigma0, (n, n)))
-        object.__setattr__(self, "W", _as_matrix("W", self.W, (m, m)))
-        pn = np.zeros((n, n)) if self.process_noise is None else _as_matrix("process_noise", self.process_noise, (n, n))
-        object.__setattr__(self, "process_noise", pn)
-        _check_psd("Q", self.Q, strict=False)
-        _check_psd("R", self.R, strict=True)
-        _check_psd("Sigma0", self.Sigma0, strict=False)
-        _check_psd("W", self.W, strict=True)
-        _check_psd("process_noise", pn, strict=False)
-        if not (0.0 < self.gamma <= 1.0):
-            raise ValueError(f"gamma must lie in (0, 1], got {self.gamma}")
+        object.__setattr__(self, "A", a)
+        object.__setattr__(self, "B", b)
+        if self.process_noise is None:
+            object.__setattr__(self, "process_noise", np.zeros((n, n)))
+        for k, shape in (("Q", (n, n)), ("R", (m, m)), ("Sigma0", (n, n)), ("W", (m, m)), ("process_noise", (n, n))):
+            object.__setattr__(self, k, matrix(k, getattr(self, k), shape))
+        for k, strict in (("Q", False), ("R", True), ("Sigma0", False), ("W", True), ("process_noise", False)):
+            _check_psd(k, getattr(self, k), strict)
+        object.__setattr__(self, "gamma", number("gamma", self.gamma, 0.0, 1.0, low_open=True))
         if self.horizon is None:
-            if self.gamma >= 1.0:
+            if not self.gamma < 1.0:
                 raise ValueError("an infinite horizon (horizon=None) needs gamma < 1")
-        elif int(self.horizon) != self.horizon or self.horizon < 1:
-            raise ValueError(f"horizon must be a positive integer or None, got {self.horizon!r}")
+        else:
+            object.__setattr__(self, "horizon", count("horizon (a positive integer, or None)", self.horizon))
 
     @property
     def n_states(self) -> int:
@@ -135,23 +126,22 @@ class LQR:
         """``N = B W Bᵀ + Σ_w``, the covariance injected into the state every step."""
         return self.B @ self.W @ self.B.T + self.process_noise
 
-    def theta_matrix(self, theta: np.ndarray) -> np.ndarray:
-        """Reshape a flat parameter vector (length K = m·n, row-major) to the gain ``θ ∈ R^{m×n}``."""
-        th = np.asarray(theta, dtype=float)
-        if th.shape == (self.n_actions, self.n_states):
-            return th
-        if th.shape != (self.n_params,):
-            raise ValueError(
-                f"theta must have shape ({self.n_params},) or ({self.n_actions}, {self.n_states}), got {th.shape}"
-            )
-        if not np.all(np.isfinite(th)):
-            raise ValueError("theta must be finite")
-        return th.reshape(self.n_actions, self.n_states)
+    @property
+    def policy(self) -> LinearGaussianPolicy:
+        """The task's policy ``u ~ N(θx, W)``, ``θ ∈ R^{m×n}`` flattened row-major (K = m·n parameters)."""
+        if "policy" not in self._cache:
+            self._cache["policy"] = LinearGaussianPolicy(self.n_states, self.n_actions, self.W)
+        return self._cache["policy"]
+
+    @property
+    def simulated_horizon(self) -> int:
+        """Steps per simulated roll-out: ``horizon``, or ``⌈10/(1-γ)⌉`` for ``horizon=None`` (γ^T < e⁻¹⁰)."""
+        return self.horizon if self.horizon is not None else int(np.ceil(10 / (1 - self.gamma)))
 
 
 def closed_loop(task: LQR, theta: np.ndarray) -> np.ndarray:
     """Closed-loop matrix ``A_θ = A + B θ`` (policy mean ``u = θx``)."""
-    return task.A + task.B @ task.theta_matrix(theta)
+    return task.A + task.B @ task.policy.gain(theta)
 
 
 def _spectral_ok(task: LQR, acl: np.ndarray) -> bool:
@@ -184,7 +174,7 @@ def value_matrices(task: LQR, theta: np.ndarray) -> np.ndarray:
 
     For ``horizon=None`` the stationary ``P`` (Lyapunov equation), shape ``(1, n, n)``.
     """
-    th = task.theta_matrix(theta)
+    th = task.policy.gain(theta)
     acl = closed_loop(task, th)
     q_th = task.Q + th.T @ task.R @ th
     g = task.gamma
@@ -203,7 +193,7 @@ def expected_return(task: LQR, theta: np.ndarray) -> float:
 
     Infinite horizon: ``J = -[tr(P Σ₀) + (tr(RW) + γ tr(P N))/(1-γ)]``.
     """
-    th = task.theta_matrix(theta)
+    th = task.policy.gain(theta)
     g = task.gamma
     trw = float(np.trace(task.R @ task.W))
     if task.horizon is None:
@@ -221,7 +211,7 @@ def return_gradient(task: LQR, theta: np.ndarray) -> np.ndarray:
     Lecture §3.1; the LQR policy-gradient theorem (Fazel et al. 2018, with ``∇_θ = -∇_K`` for
     ``u = +θx``). Infinite horizon: ``-2[(R + γBᵀPB)θ + γBᵀPA] Σ_γ``.
     """
-    th = task.theta_matrix(theta)
+    th = task.policy.gain(theta)
     g = task.gamma
     a, b, r = task.A, task.B, task.R
     p = value_matrices(task, th)
@@ -249,6 +239,7 @@ def fisher_matrix(
 
     All three give the same natural-gradient *direction* up to a scalar when γ = 1.
     """
+    option("kind", kind, ("trajectory", "average", "discounted"))
     winv = np.linalg.inv(task.W)
     sig = state_moments(task, theta)
     if task.horizon is None:
@@ -259,10 +250,8 @@ def fisher_matrix(
         s = sig.sum(axis=0)
     elif kind == "average":
         s = sig.mean(axis=0)
-    elif kind == "discounted":
-        s = np.einsum("k,kij->ij", task.gamma ** np.arange(task.horizon), sig)
     else:
-        raise ValueError(f"kind must be 'trajectory', 'average' or 'discounted', got {kind!r}")
+        s = np.einsum("k,kij->ij", task.gamma ** np.arange(task.horizon), sig)
     return np.kron(winv, s)
 
 
@@ -297,43 +286,46 @@ def optimal_return(task: LQR) -> float:
     return expected_return(task, optimal_theta(task))
 
 
-def simulate(task: LQR, theta: np.ndarray, n_rollouts: int, rng: np.random.Generator) -> Trajectories:
-    """Numpy-batched roll-outs of the Gaussian policy ``u = θx + ε``, ``ε ~ N(0, W)`` on the LQR.
+def simulate(task: LQR, theta: np.ndarray, n_rollouts: int, rng: np.random.Generator,
+             policy: Policy | None = None) -> Trajectories:
+    """``n_rollouts`` roll-outs of the LQR, all advancing together (one matrix product per step):
 
-    All ``n_rollouts`` trajectories advance together, one matrix product per time step, so a batch of
-    1000 costs little more than one. ``horizon=None`` is simulated for ``⌈10/(1-γ)⌉`` steps.
+        x_0 ~ N(0, Σ₀),   u_k ~ π_θ(·|x_k),   x_{k+1} = A x_k + B u_k + w_k,   r_k = -(x_kᵀQx_k + u_kᵀRu_k),
+
+    with the task's own policy ``N(θx, W)`` (``policy=None``) or any policy with continuous actions
+    over the task's states. ``horizon=None`` is simulated for :attr:`LQR.simulated_horizon` steps.
     """
-    if int(n_rollouts) != n_rollouts or n_rollouts < 1:
-        raise ValueError(f"n_rollouts must be a positive integer, got {n_rollouts!r}")
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    th = task.theta_matrix(theta)
-    n, m = task.n_states, task.n_actions
-    horizon = task.horizon if task.horizon is not None else int(np.ceil(10 / (1 - task.gamma)))
-    l0 = np.linalg.cholesky(task.Sigma0 + 1e-300 * np.eye(n)) if np.any(task.Sigma0) else np.zeros((n, n))
-    lw = np.linalg.cholesky(task.W)
-    lp = np.linalg.cholesky(task.process_noise + 1e-300 * np.eye(n)) if np.any(task.process_noise) else None
-    states = np.empty((n_rollouts, horizon, n))
-    actions = np.empty((n_rollouts, horizon, m))
-    rewards = np.empty((n_rollouts, horizon))
-    x = rng.standard_normal((n_rollouts, n)) @ l0.T
-    for k in range(horizon):
-        u = x @ th.T + rng.standard_normal((n_rollouts, m)) @ lw.T
-        states[:, k], actions[:, k] = x, u
-        rewards[:, k] = -(np.einsum("ni,ij,nj->n", x, task.Q, x) + np.einsum("ni,ij,nj->n", u, task.R, u))
+    n_rollouts = count("n_rollouts", n_rollouts)
+    generator(rng)
+    policy = task.policy if policy is None else policy
+    if policy.n_states != task.n_states or policy.n_actions != task.n_actions:
+        raise ValueError(f"the policy acts on {policy.n_states} states with {policy.n_actions} actions; "
+                         f"the task has {task.n_states} states and {task.n_actions} actions")
+    n, horizon = task.n_states, task.simulated_horizon
+    x = rng.multivariate_normal(np.zeros(n), task.Sigma0, size=n_rollouts, method="eigh")
+    noisy = np.any(task.process_noise)
+    states, actions, rewards = [], [], []
+    for _ in range(horizon):
+        u = policy.sample(theta, x, rng)
+        states.append(x)
+        actions.append(u)
+        rewards.append(-(np.einsum("ni,ij,nj->n", x, task.Q, x) + np.einsum("ni,ij,nj->n", u, task.R, u)))
         x = x @ task.A.T + u @ task.B.T
-        if lp is not None:
-            x = x + rng.standard_normal((n_rollouts, n)) @ lp.T
-    masks = np.ones((n_rollouts, horizon))
-    returns = (rewards * task.gamma ** np.arange(horizon)).sum(axis=1)
-    return Trajectories(states, actions, rewards, masks, returns, gamma=task.gamma, n_simulated_steps=n_rollouts * horizon)
+        if noisy:
+            x = x + rng.multivariate_normal(np.zeros(n), task.process_noise, size=n_rollouts, method="eigh")
+    rw = np.stack(rewards, axis=1)
+    m = np.ones_like(rw)
+    return Trajectories(np.stack(states, axis=1), np.stack(actions, axis=1), rw, m, discounted_returns(rw, m, task.gamma),
+                        gamma=task.gamma, n_simulated_steps=rw.size)
 
 
 def default_lqr(horizon: int | None = 20, gamma: float = 1.0, noise_std: float = 0.5) -> LQR:
     """A small well-conditioned LQR: 2 states, 1 action, so θ ∈ R² can be drawn as a contour plot.
 
     A lightly damped oscillator, sampled at 0.2 s; θ = 0 is stable, so learning can start there.
+    ``noise_std`` is the policy's exploration noise, ``W = noise_std²``.
     """
+    noise_std = number("noise_std", noise_std, 0.0, low_open=True)
     return LQR(
         A=np.array([[0.98, 0.2], [-0.2, 0.98]]),
         B=np.array([[0.0], [0.2]]),
@@ -354,9 +346,9 @@ def rescale_states(task: LQR, scales: np.ndarray, name: str | None = None) -> LQ
     return: a pure re-parameterisation of the policy (lecture §3.2 box). It changes the condition
     number of ``∇²J`` by up to ``(max s / min s)²`` but not the natural gradient step.
     """
-    s = np.asarray(scales, dtype=float)
-    if s.shape != (task.n_states,) or np.any(s <= 0):
-        raise ValueError(f"scales must be {task.n_states} positive numbers, got {scales!r}")
+    s = real_array("scales", scales, (task.n_states,))
+    if not np.all(s > 0):
+        raise ValueError(f"scales must be {task.n_states} positive numbers, got {s}")
     smat, sinv = np.diag(s), np.diag(1 / s)
     return LQR(
         A=smat @ task.A @ sinv,
@@ -378,4 +370,5 @@ def ill_conditioned_lqr(scale: float = 30.0, horizon: int | None = 20, gamma: fl
     The Hessian of J in θ becomes ill-conditioned (≈ scale² worse); vanilla gradient ascent slows down,
     the natural gradient does not (lecture §3.4).
     """
+    scale = number("scale", scale, 0.0, low_open=True)
     return rescale_states(default_lqr(horizon, gamma, noise_std), np.array([1.0, scale]), name=f"oscillator-x{scale:g}")

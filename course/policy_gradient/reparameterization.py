@@ -18,6 +18,8 @@ from typing import Callable
 
 import numpy as np
 
+from ._validation import count, number, real_array
+
 __all__ = [
     "chain_rule_gradient",
     "chain_rule_hessian",
@@ -60,7 +62,10 @@ def chain_rule_hessian(jac_g: np.ndarray, hess_f: np.ndarray, grad_f: np.ndarray
 
 def condition_number(h: np.ndarray) -> float:
     """``κ = |λ|_max / |λ|_min`` of a symmetric matrix (∞ if singular)."""
-    ev = np.abs(np.linalg.eigvalsh(0.5 * (h + np.asarray(h).T)))
+    h = real_array("h", h)
+    if h.ndim != 2 or h.shape[0] != h.shape[1]:
+        raise ValueError(f"h must be a square matrix, got shape {h.shape}")
+    ev = np.abs(np.linalg.eigvalsh(0.5 * (h + h.T)))
     return float(ev.max() / ev.min()) if ev.min() > 0 else float("inf")
 
 
@@ -72,34 +77,44 @@ def quadratic(hessian: np.ndarray) -> tuple[Callable, Callable, Callable]:
 
 @dataclass
 class DescentResult:
-    """Iterates and objective values of a descent run; ``n_iterations`` until ``f - f* ≤ tol``."""
+    """Iterates and objective values of a descent run (in the vocabulary of scipy's ``OptimizeResult``).
+
+    xs, values: the iterates and ``f`` at them; nit: iterations done; success: ``f - f* ≤ tol`` was
+    reached (``nit`` is then the number of iterations it took); message: why the run stopped.
+    """
 
     xs: list = field(default_factory=list)
     values: list = field(default_factory=list)
-    converged: bool = False
+    success: bool = False
+    message: str = ""
 
     @property
-    def n_iterations(self) -> int:
+    def nit(self) -> int:
         return len(self.values) - 1
 
 
 def _run(step: Callable, f: Callable, x0: np.ndarray, f_star: float, tol: float, max_iter: int) -> DescentResult:
-    x = np.array(x0, dtype=float)
+    x = real_array("x0", x0)
+    f_star = number("f_star", f_star)
+    tol = number("tol", tol, 0.0, low_open=True)
+    max_iter = count("max_iter", max_iter, minimum=0)
     res = DescentResult([x.copy()], [float(f(x))])
-    for _ in range(max_iter):
-        if res.values[-1] - f_star <= tol:
-            res.converged = True
-            return res
+    while res.nit < max_iter and not res.values[-1] - f_star <= tol:
         x = x + step(x)
         res.xs.append(x.copy())
         res.values.append(float(f(x)))
-    res.converged = res.values[-1] - f_star <= tol
+        if not np.isfinite(res.values[-1]):
+            res.message = f"diverged: f = {res.values[-1]} at iteration {res.nit}"
+            return res
+    res.success = bool(res.values[-1] - f_star <= tol)
+    res.message = f"f - f* ≤ {tol:g} after {res.nit} iterations" if res.success else f"max_iter = {max_iter} reached"
     return res
 
 
-def gradient_descent(f, grad, x0, alpha: float, f_star: float = 0.0, tol: float = 1e-8, max_iter: int = 100_000) -> DescentResult:
-    """``x ← x - α∇f(x)`` until ``f - f* ≤ tol``."""
-    return _run(lambda x: -alpha * grad(x), f, x0, f_star, tol, max_iter)
+def gradient_descent(f, grad, x0, step: float, f_star: float = 0.0, tol: float = 1e-8, max_iter: int = 100_000) -> DescentResult:
+    """``x ← x - α∇f(x)`` (``α = step``) until ``f - f* ≤ tol``."""
+    step = number("step", step, 0.0, low_open=True)
+    return _run(lambda x: -step * grad(x), f, x0, f_star, tol, max_iter)
 
 
 def newton(f, grad, hess, x0, f_star: float = 0.0, tol: float = 1e-8, max_iter: int = 100) -> DescentResult:
@@ -107,11 +122,12 @@ def newton(f, grad, hess, x0, f_star: float = 0.0, tol: float = 1e-8, max_iter: 
     return _run(lambda x: -np.linalg.solve(hess(x), grad(x)), f, x0, f_star, tol, max_iter)
 
 
-def natural_gradient_descent(f, grad, metric, x0, alpha: float, f_star: float = 0.0, tol: float = 1e-8,
+def natural_gradient_descent(f, grad, metric, x0, step: float, f_star: float = 0.0, tol: float = 1e-8,
                              max_iter: int = 100_000) -> DescentResult:
-    """``x ← x - α G(x)⁻¹∇f(x)``; with ``G`` the pull-back of a fixed metric (:func:`pullback_metric`)
-    the iterates are the same in every parameterisation."""
-    return _run(lambda x: -alpha * np.linalg.solve(metric(x), grad(x)), f, x0, f_star, tol, max_iter)
+    """``x ← x - α G(x)⁻¹∇f(x)`` (``α = step``); with ``G`` the pull-back of a fixed metric
+    (:func:`pullback_metric`) the iterates are the same in every parameterisation."""
+    step = number("step", step, 0.0, low_open=True)
+    return _run(lambda x: -step * np.linalg.solve(metric(x), grad(x)), f, x0, f_star, tol, max_iter)
 
 
 def pullback_metric(jac_g: np.ndarray, metric: np.ndarray) -> np.ndarray:
@@ -135,8 +151,8 @@ def iterations_vs_condition(kappas, tol: float = 1e-8, dim: int = 2) -> dict[str
         h = np.diag(np.geomspace(1.0, k, dim))
         f, g, hs = quadratic(h)
         x0 = np.ones(dim)
-        gd.append(gradient_descent(f, g, x0, 2.0 / (1.0 + k), tol=tol).n_iterations)
-        nt.append(newton(f, g, hs, x0, tol=tol).n_iterations)
+        gd.append(gradient_descent(f, g, x0, 2.0 / (1.0 + k), tol=tol).nit)
+        nt.append(newton(f, g, hs, x0, tol=tol).nit)
     return {"kappa": np.asarray(kappas, dtype=float), "gradient_descent": np.array(gd), "newton": np.array(nt)}
 
 

@@ -10,11 +10,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._validation import number, real_array
+
 __all__ = ["Trajectories", "GradientEstimate", "discounted_returns", "rewards_to_go"]
 
 
 def discounted_returns(rewards: np.ndarray, masks: np.ndarray, gamma: float) -> np.ndarray:
-    """Per-roll-out return ``r(τ) = Σ_{k=0}^{H} a_k r_k`` with ``a_k = γ^k`` (lecture §3.1).
+    """Per-roll-out return ``r(τ) = Σ_{k=0}^{T-1} a_k r_k`` with ``a_k = γ^k`` (lecture §3.1; the
+    transcript's ``Σ_{k=0}^{H}`` has H+1 terms, a roll-out of T = H steps has T rewards).
 
     ``rewards`` and ``masks`` have shape ``(N, T)``; masked steps contribute nothing.
     """
@@ -35,19 +38,22 @@ def rewards_to_go(rewards: np.ndarray, masks: np.ndarray, gamma: float) -> np.nd
 
 @dataclass(frozen=True)
 class Trajectories:
-    """``N`` roll-outs padded to ``T`` steps.
+    """``N ≥ 1`` roll-outs padded to ``T ≥ 1`` steps.
 
     Attributes
     ----------
-    states:  ``(N, T, n_obs)`` observation the action was chosen from.
-    actions: ``(N, T, n_act)`` for continuous actions, ``(N, T)`` integers for discrete ones; these are
-             the *sampled* actions (before any clipping to the action space), the ones whose
+    states:  ``(N, T, n_states)`` state (observation) the action was chosen from.
+    actions: ``(N, T, n_actions)`` for continuous actions, ``(N, T)`` integers for discrete ones; these
+             are the *sampled* actions (before any clipping to the action space), the ones whose
              likelihood the policy gradient differentiates.
     rewards: ``(N, T)``; ``masks``: ``(N, T)`` 1.0 for real steps, 0.0 for padding.
     returns: ``(N,)`` discounted returns ``Σ_k γ^k r_k``.
     gamma:   the discount used for ``returns``.
     n_simulated_steps: environment steps actually simulated (≥ ``n_steps``; a vector env keeps
              stepping finished sub-environments until the slowest roll-out ends).
+
+    A batch with no roll-out, or with a NaN or infinite state, reward or return, is refused with a
+    ``ValueError``: every estimate is a mean over roll-outs, and a NaN would become a NaN gradient.
     """
 
     states: np.ndarray
@@ -57,10 +63,13 @@ class Trajectories:
     returns: np.ndarray
     gamma: float = 1.0
     n_simulated_steps: int = -1
-    info: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        n, t = self.rewards.shape
+        rewards = real_array("rewards", self.rewards, finite=False)
+        if rewards.ndim != 2 or rewards.shape[0] < 1 or rewards.shape[1] < 1:
+            raise ValueError(f"a batch needs at least one roll-out of at least one step: rewards must have shape (N, T) "
+                             f"with N, T ≥ 1, got {rewards.shape}")
+        n, t = rewards.shape
         if self.masks.shape != (n, t) or self.states.shape[:2] != (n, t) or self.actions.shape[:2] != (n, t):
             raise ValueError(
                 f"inconsistent trajectory shapes: states {self.states.shape}, actions "
@@ -69,6 +78,13 @@ class Trajectories:
             )
         if self.returns.shape != (n,):
             raise ValueError(f"returns must have shape ({n},), got {self.returns.shape}")
+        for name in ("states", "actions", "rewards", "returns"):
+            bad = ~np.isfinite(real_array(name, getattr(self, name), finite=False))
+            if bad.any():
+                where = np.argwhere(bad)[0]
+                raise ValueError(f"{name} contain {int(bad.sum())} NaN or inf value(s), first at index {tuple(int(i) for i in where)}: "
+                                 "the environment (or the reward function) produced them")
+        number("gamma", self.gamma, 0.0, 1.0, low_open=True)
 
     @property
     def n_rollouts(self) -> int:
@@ -102,8 +118,11 @@ class GradientEstimate:
                ``F⁻¹ g`` for the natural gradient).
     n_env_steps: environment transitions consumed to produce the estimate.
     mean_return: mean undiscounted return of the roll-outs at θ itself (NaN if none were run there).
-    kl, surrogate: optional closures ``θ' -> float`` over the batch (estimated KL divergence and
-               importance-sampled improvement), for line searches (lecture §3.4).
+    fisher:    the Fisher matrix estimate behind ``direction`` (natural gradient only).
+    surrogate: the batch's sampled KL and importance-sampled improvement
+               (:class:`course.policy_gradient.natural_gradient.Surrogate`), for the KL line search
+               (lecture §3.4); ``None`` for estimators that do not provide it.
+    info:      what the estimator wants to report (its name, the baseline it used, ...).
     """
 
     gradient: np.ndarray
@@ -112,7 +131,6 @@ class GradientEstimate:
     n_env_steps: int = 0
     mean_return: float = float("nan")
     fisher: np.ndarray | None = None
-    kl: object = None
     surrogate: object = None
     info: dict = field(default_factory=dict)
 

@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 
 from course.policy_gradient import lqr
-from course.policy_gradient.policies import LinearGaussianPolicy
 
 
 @pytest.fixture
@@ -22,14 +21,4 @@ def theta():
 
 @pytest.fixture
 def lqr_policy(task):
-    return LinearGaussianPolicy(task.n_states, task.n_actions, task.W)
-
-
-def central_diff(f, x, h=1e-6):
-    x = np.asarray(x, dtype=float)
-    out = []
-    for i in range(x.size):
-        e = np.zeros_like(x)
-        e.flat[i] = h
-        out.append((np.asarray(f(x + e)) - np.asarray(f(x - e))) / (2 * h))
-    return np.stack(out, axis=-1)
+    return task.policy

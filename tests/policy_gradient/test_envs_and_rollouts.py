@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 import course.policy_gradient.envs as envs
 from course.policy_gradient import lqr
 from course.policy_gradient.policies import LinearGaussianPolicy, SoftmaxPolicy
-from course.policy_gradient.rollouts import evaluate_policy, rollout_lqr, rollout_vector_env
+from course.policy_gradient.rollouts import evaluate_policy, make_sampler, rollout_vector_env
 
 
 @pytest.mark.parametrize("env_id", envs.ENV_IDS)
@@ -120,8 +120,16 @@ def test_vector_rollouts_sync_env_with_box_actions():
     assert np.abs(traj.actions).max() > 1.0
 
 
-def test_rollout_lqr_matches_simulate_distribution(task, theta, lqr_policy):
-    a = rollout_lqr(task, lqr_policy, theta, 20_000, np.random.default_rng(0)).returns
-    b = lqr.simulate(task, theta, 20_000, np.random.default_rng(1)).returns
-    se = np.sqrt(a.var() / len(a) + b.var() / len(b))
-    assert abs(a.mean() - b.mean()) < 4 * se
+def test_lqr_simulate_with_another_policy_matches_that_policys_closed_form(task, theta):
+    """One simulator: with an explicit policy of exploration covariance W' it samples the task whose W is W'."""
+    wide = LinearGaussianPolicy(2, 1, [[0.8]])
+    other = lqr.LQR(task.A, task.B, task.Q, task.R, task.Sigma0, [[0.8]], horizon=task.horizon)
+    r = lqr.simulate(task, theta, 20_000, np.random.default_rng(0), policy=wide).returns
+    assert abs(r.mean() - lqr.expected_return(other, theta)) < 4 * r.std() / np.sqrt(len(r))
+    assert abs(lqr.expected_return(other, theta) - lqr.expected_return(task, theta)) > 8 * r.std() / np.sqrt(len(r))
+    # the sampler is the simulator: same rng state, same batch
+    a = make_sampler(task, task.policy, np.random.default_rng(5), 7)(theta)
+    b = lqr.simulate(task, theta, 7, np.random.default_rng(5))
+    np.testing.assert_array_equal(a.states, b.states)
+    with pytest.raises(ValueError, match="the policy acts on 3 states"):
+        lqr.simulate(task, theta, 5, np.random.default_rng(0), policy=LinearGaussianPolicy(3, 1, [[1.0]]))

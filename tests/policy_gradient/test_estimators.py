@@ -1,5 +1,7 @@
 """Gradient estimators against the closed-form LQR gradient, with their own standard errors."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -8,6 +10,7 @@ from course.policy_gradient import likelihood_ratio as lr
 from course.policy_gradient import lqr
 from course.policy_gradient import natural_gradient as ng
 from course.policy_gradient import training
+from course.policy_gradient.rollouts import make_sampler
 
 
 def zscore(est, truth):
@@ -100,8 +103,7 @@ def test_regression_rejects_degenerate_perturbations():
 def test_natural_direction_equals_fisher_inverse_gradient(ill_task):
     task = ill_task
     theta = np.array([-0.4, -1.2 / 30])
-    from course.policy_gradient.policies import LinearGaussianPolicy
-    pol = LinearGaussianPolicy(2, 1, task.W)
+    pol = task.policy
     f = lqr.fisher_matrix(task, theta, "trajectory")
     g = lqr.return_gradient(task, theta)
     exact = np.linalg.solve(f, g)
@@ -140,33 +142,51 @@ def test_kl_step_length_and_line_search(task, theta, lqr_policy):
     assert 0.5 * (a * d) @ f @ (a * d) == pytest.approx(0.05)
     traj = lqr.simulate(task, theta, 2000, np.random.default_rng(0))
     est = ng.natural_gradient(lqr_policy, theta, traj)
-    res = ng.backtracking_line_search(theta, est.direction, 8 * ng.kl_step_length(est.gradient, est.direction, 0.05),
-                                      est.kl, 0.05, est.surrogate)
-    assert res.accepted and res.n_backtracks >= 2 and res.kl <= 0.05 and res.improvement > 0
     # the sampled KL of the batch matches ½ δᵀFδ
-    step = res.alpha * est.direction
-    assert est.kl(theta + step) == pytest.approx(0.5 * step @ f @ step, rel=0.1)
+    step = ng.kl_step_length(est.gradient, est.direction, 0.05) * est.direction
+    assert est.surrogate.kl(theta + step) == pytest.approx(0.5 * step @ f @ step, rel=0.1)
+    # a Fisher estimate 16x too small makes the KL step 4x too long (KL ≈ 16ε): the line search backtracks
+    short = dataclasses.replace(est, direction=16 * est.direction)
+    res = ng.kl_line_search(short, theta, 0.05)
+    assert res.success and res.evaluations >= 3 and res.history[0][0] == pytest.approx(ng.kl_step_length(est.gradient, short.direction, 0.05))
+    slope = est.gradient @ short.direction
+    passes = lambda a: (est.surrogate.kl(theta + a * short.direction) <= 0.05,
+                        est.surrogate.improvement(theta + a * short.direction) >= 1e-4 * a * slope)
+    assert all(passes(res.step))                                            # the accepted step: KL ≤ ε, Armijo
+    assert all(not all(passes(a)) for a, _ in res.history[:-1])            # every trial before it failed one
     with pytest.raises(ValueError, match="damping"):
         ng.solve_fisher(f, g, damping=-1.0)
     with pytest.raises(ValueError, match="not positive definite"):
         ng.solve_fisher(-f, g, damping=0.0)
 
 
+def test_kl_line_search_keeps_every_accepted_step_within_the_kl_bound(task):
+    """Small batches: the KL step's *predicted* KL is ε, its sampled KL often is not; the line search's is."""
+    pol, eps = task.policy, 0.05
+    runs = {}
+    for name, rule in (("kl_step", training.kl_step(eps)), ("line search", training.kl_line_search_step(eps))):
+        sample = make_sampler(task, pol, np.random.default_rng(4), 10)
+        runs[name] = training.train(training.npg_estimator(sample, pol), np.zeros(2), rule, 40)
+    searched = runs["line search"]
+    accepted = [k for k, ls in zip(searched.kl, searched.line_search) if ls is not None and ls.success]
+    assert len(accepted) >= 30 and max(accepted) <= eps
+    assert all(s == 0 for s, ls in zip(searched.step, searched.line_search) if ls is None or not ls.success)
+    assert sum(k > eps for k in runs["kl_step"].kl) >= 5          # the fixed-ε step exceeds the bound
+
+
 def test_training_loop_npg_beats_vanilla_on_ill_conditioned_lqr(ill_task):
-    from course.policy_gradient.policies import LinearGaussianPolicy
-    from course.policy_gradient.rollouts import make_sampler
     task = ill_task
-    pol = LinearGaussianPolicy(2, 1, task.W)
+    pol = task.policy
     jstar = lqr.optimal_return(task)
     gap = lambda th: -(jstar - lqr.expected_return(task, th)) / abs(jstar)
     npg = training.train(training.npg_estimator(make_sampler(task, pol, np.random.default_rng(0), 100), pol),
                          np.zeros(2), training.kl_step(0.05), 200, evaluate=gap, target=-0.05)
     van = training.train(training.lr_estimator(make_sampler(task, pol, np.random.default_rng(0), 100), pol),
                          np.zeros(2), training.constant_step(1e-6), 200, evaluate=gap, target=-0.05)
-    assert npg.solved_at is not None and npg.solved_at < 60
-    assert van.solved_at is None
+    assert npg.success and npg.nit <= 60 and npg.message.startswith("target reached")
+    assert not van.success and van.nit == 200 and not van.diverged
     assert npg.env_steps[0] == 100 * task.horizon
-    assert len(npg.thetas) == npg.n_iterations + 1
+    assert len(npg.thetas) == npg.nit + 1
 
 
 def test_fisher_floor_bounds_the_step_of_a_collapsed_fisher():

@@ -10,18 +10,18 @@ from course.policy_gradient import natural_gradient as ng
 from course.policy_gradient.policies import LogisticPolicy, SoftmaxPolicy
 from course.policy_gradient.rollouts import rollout_vector_env
 
-from .conftest import central_diff
+from course.policy_gradient.finite_differences import central_differences
 
 SCALE = np.array([1.0, 2.0, 0.5])
 
 
 def test_logistic_scores_fisher_kl():
-    pol = LogisticPolicy(3, obs_scale=SCALE)
+    pol = LogisticPolicy(3, state_scale=SCALE)
     rng = np.random.default_rng(0)
     theta = rng.standard_normal(pol.n_params)
     obs = rng.standard_normal((6, 3))
     act = pol.sample(theta, obs, rng)
-    fd = central_diff(lambda t: pol.log_prob(t, obs, act), theta)
+    fd = central_differences(lambda t: pol.log_prob(t, obs, act), theta)
     np.testing.assert_allclose(pol.grad_log_prob(theta, obs, act), fd, rtol=1e-6, atol=1e-8)
     # Fisher = E_a[s sᵀ] exactly: enumerate both actions
     p = pol.probs(theta, obs)
@@ -38,7 +38,7 @@ def test_logistic_scores_fisher_kl():
 
 
 def test_logistic_equals_softmax_with_zero_first_row():
-    lo, so = LogisticPolicy(3, obs_scale=SCALE), SoftmaxPolicy(3, 2, obs_scale=SCALE)
+    lo, so = LogisticPolicy(3, state_scale=SCALE), SoftmaxPolicy(3, 2, state_scale=SCALE)
     rng = np.random.default_rng(1)
     theta = rng.standard_normal(4)
     big = np.concatenate([np.zeros(4), theta])
@@ -58,7 +58,7 @@ def test_logistic_natural_gradient_is_softmax_min_norm_natural_gradient():
     """Softmax Θ = (Θ₀, Θ₁) ↦ θ = Θ₁ - Θ₀ = AΘ; F_s = AᵀF_lA, g_s = Aᵀg_l, so A·pinv(F_s)g_s = F_l⁻¹g_l."""
     env = gym.make_vec("CartPole-v1", 20, vectorization_mode="vector_entry_point")
     scale = np.array([2.4, 2.0, 0.21, 2.0])
-    lo, so = LogisticPolicy(4, obs_scale=scale), SoftmaxPolicy(4, 2, obs_scale=scale)
+    lo, so = LogisticPolicy(4, state_scale=scale), SoftmaxPolicy(4, 2, state_scale=scale)
     theta = np.array([0.3, 0.5, 2.0, 1.0, 0.1])
     traj = rollout_vector_env(env, lo, theta, np.random.default_rng(3))
     big = np.concatenate([-0.5 * theta, 0.5 * theta])

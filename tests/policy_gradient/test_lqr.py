@@ -6,7 +6,7 @@ import pytest
 from course.policy_gradient import lqr
 from course.policy_gradient.likelihood_ratio import step_scores
 
-from .conftest import central_diff
+from course.policy_gradient.finite_differences import central_differences
 
 
 @pytest.mark.parametrize("make", [
@@ -21,7 +21,7 @@ def test_gradient_matches_central_differences_of_closed_form(make):
     for _ in range(3):
         th = lqr.optimal_theta(task) + 0.3 * rng.standard_normal(task.n_params) * np.abs(lqr.optimal_theta(task))
         g = lqr.return_gradient(task, th)
-        fd = central_diff(lambda t: lqr.expected_return(task, t), th, h=1e-6 * max(1, np.abs(th).max()))
+        fd = central_differences(lambda t: lqr.expected_return(task, t), th, h=1e-6 * max(1, np.abs(th).max()))
         np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-6 * np.abs(g).max())
 
 
@@ -32,7 +32,7 @@ def test_gradient_multi_input_task():
     task = lqr.LQR(a, b, np.eye(3), np.diag([0.2, 0.5]), np.eye(3), 0.1 * np.eye(2), gamma=0.95, horizon=9,
                    process_noise=0.01 * np.eye(3))
     th = 0.1 * rng.standard_normal(6)
-    fd = central_diff(lambda t: lqr.expected_return(task, t), th)
+    fd = central_differences(lambda t: lqr.expected_return(task, t), th)
     np.testing.assert_allclose(lqr.return_gradient(task, th), fd, rtol=1e-6, atol=1e-8)
 
 
@@ -93,8 +93,8 @@ def test_rescaling_states_is_a_reparameterisation(task, theta):
     th2 = theta / s  # θ' = θ S⁻¹
     assert lqr.expected_return(other, th2) == pytest.approx(lqr.expected_return(task, theta))
     # the Hessian's conditioning worsens by roughly s²
-    h1 = central_diff(lambda t: lqr.return_gradient(task, t), lqr.optimal_theta(task), 1e-5)
-    h2 = central_diff(lambda t: lqr.return_gradient(other, t), lqr.optimal_theta(other), 1e-7)
+    h1 = central_differences(lambda t: lqr.return_gradient(task, t), lqr.optimal_theta(task), 1e-5)
+    h2 = central_differences(lambda t: lqr.return_gradient(other, t), lqr.optimal_theta(other), 1e-7)
     assert np.linalg.cond(h2) > 100 * np.linalg.cond(h1)
 
 

@@ -5,12 +5,12 @@ import pytest
 
 from course.policy_gradient.policies import LinearGaussianPolicy, SoftmaxPolicy
 
-from .conftest import central_diff
+from course.policy_gradient.finite_differences import central_differences
 
 POLICIES = [
     LinearGaussianPolicy(3, 2, np.array([[0.5, 0.1], [0.1, 0.3]]), bias=True),
     LinearGaussianPolicy.with_std(2, 1, 0.7),
-    SoftmaxPolicy(3, 4, obs_scale=np.array([1.0, 2.0, 0.5])),
+    SoftmaxPolicy(3, 4, state_scale=np.array([1.0, 2.0, 0.5])),
     SoftmaxPolicy(4, 2, bias=False),
 ]
 
@@ -19,9 +19,9 @@ POLICIES = [
 def test_grad_log_prob_matches_finite_differences(policy):
     rng = np.random.default_rng(0)
     theta = 0.5 * rng.standard_normal(policy.n_params)
-    obs = rng.standard_normal((5, policy.n_obs))
+    obs = rng.standard_normal((5, policy.n_states))
     act = policy.sample(theta, obs, rng)
-    fd = central_diff(lambda t: policy.log_prob(t, obs, act), theta)
+    fd = central_differences(lambda t: policy.log_prob(t, obs, act), theta)
     np.testing.assert_allclose(policy.grad_log_prob(theta, obs, act), fd, rtol=1e-6, atol=1e-8)
     # leading axes are kept
     assert policy.grad_log_prob(theta, obs[None], act[None]).shape == (1, 5, policy.n_params)
@@ -31,7 +31,7 @@ def test_grad_log_prob_matches_finite_differences(policy):
 def test_fisher_matches_monte_carlo_and_kl(policy):
     rng = np.random.default_rng(1)
     theta = 0.5 * rng.standard_normal(policy.n_params)
-    obs = np.repeat(rng.standard_normal((4, policy.n_obs)), 5000, axis=0)
+    obs = np.repeat(rng.standard_normal((4, policy.n_states)), 5000, axis=0)
     s = policy.grad_log_prob(theta, obs, policy.sample(theta, obs, rng))
     outer = s[:, :, None] * s[:, None, :]
     se = outer.std(axis=0, ddof=1) / np.sqrt(len(s))

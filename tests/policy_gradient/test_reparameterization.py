@@ -5,7 +5,7 @@ import pytest
 
 from course.policy_gradient import reparameterization as rp
 
-from .conftest import central_diff
+from course.policy_gradient.finite_differences import central_differences
 
 
 def test_chain_rule_hessian_matches_finite_differences():
@@ -19,8 +19,8 @@ def test_chain_rule_hessian_matches_finite_differences():
     hess_f = np.array([[2 * y[1], 2 * y[0]], [2 * y[0], -np.sin(y[1])]])
     hess_g = np.array([[[0.0, 1.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 2.0]]])
     fx = lambda x: f(g(x))
-    grad_fd = central_diff(fx, x)
-    hess_fd = central_diff(lambda z: central_diff(fx, z, 1e-5), x, 1e-5)
+    grad_fd = central_differences(fx, x)
+    hess_fd = central_differences(lambda z: central_differences(fx, z, 1e-5), x, 1e-5)
     np.testing.assert_allclose(rp.chain_rule_gradient(jac, grad_f), grad_fd, rtol=1e-7)
     full = rp.chain_rule_hessian(jac, hess_f, grad_f, hess_g)
     np.testing.assert_allclose(full, hess_fd, rtol=1e-4, atol=1e-6)
@@ -39,7 +39,7 @@ def test_tiny_network_hessian_at_minimum_is_gauss_newton():
     np.testing.assert_allclose(hess, gn)
     assert rp.condition_number(hess) == np.inf      # a valley of equivalent solutions
     _, _, h2 = rp.tiny_network(np.array([0.5, 0.5]), x, y)
-    hfd = central_diff(lambda v: rp.tiny_network(v, x, y)[1], np.array([0.5, 0.5]))
+    hfd = central_differences(lambda v: rp.tiny_network(v, x, y)[1], np.array([0.5, 0.5]))
     np.testing.assert_allclose(h2, hfd, rtol=1e-6)
 
 
@@ -65,9 +65,9 @@ def test_newton_and_natural_gradient_are_invariant_gd_is_not():
     metric = np.eye(2)
     nx = rp.natural_gradient_descent(f, g, lambda x: metric, x0, 0.1, tol=1e-6)
     nz = rp.natural_gradient_descent(fz, gz, lambda z: rp.pullback_metric(s, metric), z0, 0.1, tol=1e-6)
-    assert nx.n_iterations == nz.n_iterations
+    assert nx.nit == nz.nit
     np.testing.assert_allclose(s @ nz.xs[3], nx.xs[3])
-    assert rp.newton(f, g, hs, x0).n_iterations == rp.newton(fz, gz, hz, z0).n_iterations == 1
+    assert rp.newton(f, g, hs, x0).nit == rp.newton(fz, gz, hz, z0).nit == 1
     a = 1.0 / np.linalg.eigvalsh(h).max()
     az = 1.0 / np.linalg.eigvalsh(s.T @ h @ s).max()
-    assert rp.gradient_descent(fz, gz, z0, az, tol=1e-6).n_iterations > 10 * rp.gradient_descent(f, g, x0, a, tol=1e-6).n_iterations
+    assert rp.gradient_descent(fz, gz, z0, az, tol=1e-6).nit > 10 * rp.gradient_descent(f, g, x0, a, tol=1e-6).nit

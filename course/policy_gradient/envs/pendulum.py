@@ -17,6 +17,7 @@ import numpy as np
 import pymunk
 from gymnasium import spaces
 
+from .._validation import count, number
 from ._validation import validate_box_action
 from .canvas import Canvas
 
@@ -24,7 +25,38 @@ __all__ = ["PendulumSwingUpEnv"]
 
 
 class PendulumSwingUpEnv(gym.Env):
-    """Torque-limited pendulum swing-up simulated by pymunk (see module docstring)."""
+    """Torque-limited pendulum swing-up simulated by pymunk (see module docstring).
+
+    ## Action Space
+    ``Box(-1, 1, (1,), float32)``.
+
+    | Num | Action | Min | Max |
+    |-----|--------|-----|-----|
+    | 0 | torque on the rod as a fraction of ``max_torque`` (N·m) | -1 | 1 |
+
+    ## Observation Space
+    ``Box([-1, -1, -max_speed], [1, 1, max_speed], (3,), float32)``, φ the angle from upright.
+
+    | Num | Observation | Min | Max |
+    |-----|-------------|-----|-----|
+    | 0 | cos φ | -1 | 1 |
+    | 1 | sin φ | -1 | 1 |
+    | 2 | angular velocity φ̇ (rad/s) | -max_speed | max_speed |
+
+    ## Rewards
+    ``r = -(φ² + 0.1 φ̇² + 0.001 a²)`` per step, φ wrapped to [-π, π): 0 is upright and at rest.
+
+    ## Starting State
+    ``φ ~ U(-π, π)``, ``φ̇ ~ U(-1, 1)``.
+
+    ## Episode End
+    Never terminates; truncated after ``max_episode_steps`` (200, registered).
+
+    ## Arguments
+    ``max_torque``, ``dt``, ``mass``, ``length``, ``max_speed`` (finite, > 0) and ``substeps``
+    (integer ≥ 1), else ``ValueError`` — a NaN or infinite mass or length would abort the
+    interpreter inside Chipmunk.
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
@@ -32,11 +64,13 @@ class PendulumSwingUpEnv(gym.Env):
                  mass: float = 1.0, length: float = 1.0, max_speed: float = 12.0) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        if max_torque <= 0 or dt <= 0 or substeps < 1 or mass <= 0 or length <= 0:
-            raise ValueError("max_torque, dt, mass, length must be positive and substeps ≥ 1")
         self.render_mode = render_mode
-        self.max_torque, self.dt, self.substeps = float(max_torque), float(dt), int(substeps)
-        self.mass, self.length, self.max_speed = float(mass), float(length), float(max_speed)
+        self.max_torque = number("max_torque", max_torque, 0.0, low_open=True)
+        self.dt = number("dt", dt, 0.0, low_open=True)
+        self.substeps = count("substeps", substeps)
+        self.mass = number("mass", mass, 0.0, low_open=True)
+        self.length = number("length", length, 0.0, low_open=True)
+        self.max_speed = number("max_speed", max_speed, 0.0, low_open=True)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         high = np.array([1.0, 1.0, self.max_speed], dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
@@ -86,7 +120,11 @@ class PendulumSwingUpEnv(gym.Env):
         if abs(self._rod.angular_velocity) > self.max_speed:
             self._rod.angular_velocity = float(np.sign(self._rod.angular_velocity) * self.max_speed)
         self._last_action = a
-        return self._obs(), float(reward), False, False, {}
+        obs = self._obs()
+        if not np.all(np.isfinite(obs)):
+            raise ValueError(f"the pendulum simulation became non-finite (observation {obs}); the parameters dt = {self.dt:g}, "
+                             f"mass = {self.mass:g}, length = {self.length:g} are out of a physically sensible range")
+        return obs, float(reward), False, False, {}
 
     def render(self):
         if self.render_mode != "rgb_array":

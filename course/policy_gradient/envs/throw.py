@@ -23,6 +23,7 @@ import numpy as np
 import pymunk
 from gymnasium import spaces
 
+from .._validation import count, number, real_array
 from ._validation import validate_box_action
 from .canvas import Canvas
 
@@ -32,7 +33,40 @@ _BALL, _GROUND = 1, 2
 
 
 class ThrowEnv(gym.Env):
-    """Episodic throwing with a 2-link pymunk arm; one step = one throw (see module docstring)."""
+    """Episodic throwing with a 2-link pymunk arm; one step = one throw (see module docstring).
+
+    ## Action Space
+    ``Box(-1, 1, (2·n_basis,), float32)``: the movement-primitive weights ``a_{j,i}``, row-major —
+    the first ``n_basis`` entries drive the shoulder, the next ``n_basis`` the elbow.
+
+    | Num | Action | Min | Max |
+    |-----|--------|-----|-----|
+    | 0 … n_basis-1 | shoulder weight ``a_{0,i}`` of basis ψ_i (× ``max_joint_speed`` rad/s) | -1 | 1 |
+    | n_basis … 2·n_basis-1 | elbow weight ``a_{1,i}`` | -1 | 1 |
+
+    ## Observation Space
+    ``Box(0, 1, (1,), float32)``.
+
+    | Num | Observation | Min | Max |
+    |-----|-------------|-----|-----|
+    | 0 | target distance, ``(x_target - low) / (high - low)`` over ``target_range`` | 0 | 1 |
+
+    ## Rewards
+    ``r = -|x_land - x_target| - effort_cost · ‖a‖² / dim(a)`` for the one throw.
+
+    ## Starting State
+    The arm at rest with the hand low and behind the shoulder (``q = (-π/2 - 0.6, 0.9)``), the ball in
+    the hand; ``x_target ~ U(target_range)``, or ``reset(options={"target": x})``.
+
+    ## Episode End
+    Terminates after the one step (the throw); registered with ``max_episode_steps=1``.
+
+    ## Arguments
+    ``n_basis`` (integer ≥ 1), ``target_range`` (``0 < low < high``), ``effort_cost`` (≥ 0),
+    ``movement_time``, ``max_joint_speed``, ``max_torque``, ``dt`` (≤ ``movement_time``) and
+    ``max_flight_time`` (> 0): all finite, else ``ValueError`` — a negative or NaN motor torque
+    would abort the interpreter inside Chipmunk.
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
@@ -50,20 +84,19 @@ class ThrowEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        if n_basis < 1:
-            raise ValueError(f"n_basis must be ≥ 1, got {n_basis}")
-        lo, hi = map(float, target_range)
+        bounds = real_array("target_range", target_range, (2,))
+        lo, hi = float(bounds[0]), float(bounds[1])
         if not 0 < lo < hi:
-            raise ValueError(f"target_range must be (low, high) with 0 < low < high, got {target_range}")
+            raise ValueError(f"target_range must be (low, high) with 0 < low < high, got {target_range!r}")
         self.render_mode = render_mode
-        self.n_basis = int(n_basis)
+        self.n_basis = count("n_basis", n_basis)
         self.target_range = (lo, hi)
-        self.effort_cost = float(effort_cost)
-        self.movement_time = float(movement_time)
-        self.max_joint_speed = float(max_joint_speed)
-        self.max_torque = float(max_torque)
-        self.dt = float(dt)
-        self.max_flight_time = float(max_flight_time)
+        self.effort_cost = number("effort_cost", effort_cost, 0.0)
+        self.movement_time = number("movement_time", movement_time, 0.0, low_open=True)
+        self.max_joint_speed = number("max_joint_speed", max_joint_speed, 0.0, low_open=True)
+        self.max_torque = number("max_torque", max_torque, 0.0, low_open=True)
+        self.dt = number("dt", dt, 0.0, self.movement_time, low_open=True)
+        self.max_flight_time = number("max_flight_time", max_flight_time, 0.0, low_open=True)
         self.shoulder = np.array([0.0, 1.0])
         self.lengths = (0.5, 0.4)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2 * self.n_basis,), dtype=np.float32)
@@ -157,6 +190,9 @@ class ThrowEnv(gym.Env):
             if int(round(t / self.dt)) % 4 == 0:
                 path.append(tuple(ball.position))
         landing = st["landing"] if st["landing"] is not None else float(ball.position.x)
+        if not np.isfinite(landing):
+            raise ValueError(f"the throw simulation became non-finite (landing point {landing}); dt = {self.dt:g}, "
+                             f"max_torque = {self.max_torque:g}, max_joint_speed = {self.max_joint_speed:g} are out of range")
         path.append(tuple(ball.position))
         return {"landing_x": float(landing), "flight_time": t, "path": path, "arm": arm, "release_velocity": release_v,
                 "effort": float(np.mean(a**2))}
