@@ -50,7 +50,7 @@ def lqr_gradient_errors(task: lqr.LQR, theta: np.ndarray, budgets=(10, 100, 1000
         for r in range(reps):
             rng = np.random.default_rng(1000 * r + n)
             per = max(n // (2 * 2 * task.n_params), 1)  # FD: 2K perturbations, 2 batches each
-            d = fdm.perturbations(task.n_params, rng, scale=0.1, kind="antithetic")
+            d = fdm.perturbations(task.n_params, rng, scale=0.1)
             g = fdm.finite_difference_gradient(lambda t: lqr.simulate(task, t, per, rng), theta, d, "central").gradient
             errs[names[0]].append(np.linalg.norm(g - truth) / np.linalg.norm(truth))
             traj = lqr.simulate(task, theta, n, rng)

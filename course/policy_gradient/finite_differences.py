@@ -37,13 +37,17 @@ def perturbations(
     rng: np.random.Generator,
     scale: float | np.ndarray = 0.1,
     n_perturbations: int | None = None,
-    kind: Literal["gaussian", "rademacher", "antithetic", "coordinate"] = "antithetic",
+    kind: Literal["gaussian", "rademacher", "antithetic", "coordinate"] = "gaussian",
 ) -> np.ndarray:
     """Perturbation matrix ``ΔΘ`` of shape ``(I, K)``, default ``I = 2K`` (lecture §3.2).
 
-    ``"gaussian"``: ``δθ_i ~ N(0, scale² I)``; ``"rademacher"``: ``±scale`` entries;
-    ``"antithetic"``: Gaussian pairs ``±δθ`` (then ``ΔΘᵀ1 = 0`` and the noise of ``J_ref`` cancels
-    from the regression); ``"coordinate"``: ``±scale·e_k`` for every k (I = 2K, the textbook scheme).
+    * ``"gaussian"``: ``δθ_i ~ N(0, scale² I)`` (one-sided: right for forward and central differences);
+    * ``"rademacher"``: ``±scale`` entries;
+    * ``"antithetic"``: Gaussian pairs ``±δθ``. Then ``ΔΘᵀ1 = 0``: ``J_ref`` would cancel from a
+      forward regression, which would then be the central estimator on I/2 directions, so
+      :func:`finite_difference_gradient` refuses the combination with ``method="forward"``;
+    * ``"coordinate"``: ``±scale·e_k`` for every k (I = 2K, the textbook scheme; also ``ΔΘᵀ1 = 0``).
+
     ``scale`` may be a vector (one size per parameter), finite and positive.
     """
     n_params = count("n_params", n_params)
@@ -112,8 +116,11 @@ def finite_difference_gradient(
     ``evaluate(θ)`` returns a batch of roll-outs at θ (their mean discounted return is ``Ĵ(θ)``) or an
     exact float ``J(θ)``.
 
-    Forward: ``δĴ_i = Ĵ(θ+δθ_i) - Ĵ(θ)`` regressed on ``δθ_i`` (I + 1 batches); central:
-    ``δĴ_i = Ĵ(θ+δθ_i) - Ĵ(θ-δθ_i)`` regressed on ``2δθ_i`` (2I batches).
+    * Forward: ``δĴ_i = Ĵ(θ+δθ_i) - Ĵ(θ)`` regressed on ``δθ_i`` (I + 1 batches, truncation error
+      O(h)). Perturbations with ``ΔΘᵀ1 = 0`` (antithetic ``±δθ`` pairs, coordinate ``±h e_k``) are
+      refused: the reference ``J_ref = Ĵ(θ)`` would cancel from the regression, and with ± pairs the
+      result is the central estimator — not a forward difference.
+    * Central: ``δĴ_i = Ĵ(θ+δθ_i) - Ĵ(θ-δθ_i)`` regressed on ``2δθ_i`` (2I batches, error O(h²)).
 
     The standard error assumes independent batches (it is wrong under common random numbers).
     """
@@ -122,6 +129,11 @@ def finite_difference_gradient(
     if theta.ndim != 1 or dt.ndim != 2 or dt.shape[1] != theta.shape[0]:
         raise ValueError(f"theta must be a vector (K,) and delta_theta (I, K); got {theta.shape} and {dt.shape}")
     option("method", method, METHODS)
+    if method == "forward" and np.linalg.norm(dt.sum(axis=0)) <= 1e-9 * np.linalg.norm(dt):
+        raise ValueError("forward differences need one-sided perturbations: these sum to zero (ΔΘᵀ1 = 0, e.g. antithetic "
+                         "±δθ pairs or coordinate ±h·e_k), so J_ref = J(θ) cancels from the regression and the estimate "
+                         "is not a forward difference (with ± pairs it is the central one). Use kind='gaussian', "
+                         "or method='central'")
     plus = [_evaluate(evaluate, theta + d) for d in dt]
     jp = np.array([p[0] for p in plus])
     vp = np.array([p[1] for p in plus])
@@ -146,9 +158,17 @@ def finite_difference_gradient(
 def optimal_perturbation_size(noise_std: float, derivative_bound: float, method: Literal["forward", "central"] = "central") -> float:
     """Step size balancing truncation and noise error (lecture §3.2, "perturbation is tricky").
 
-    Forward: error ``≈ h M₂/2 + 2σ/h``, minimised at ``h* = 2 sqrt(σ/M₂)`` (``M₂`` bounds ``|J''|``);
-    central: error ``≈ h² M₃/6 + σ/h``, minimised at ``h* = (3σ/M₃)^{1/3}`` (``M₃`` bounds ``|J'''|``).
-    ``σ`` is the standard deviation of one estimate ``Ĵ``.
+    With every evaluation ``Ĵ = J + e`` off by at most ``|e| ≤ σ`` (``noise_std``), the worst-case error
+    of one difference quotient is
+
+    * forward ``(Ĵ(θ+h) - Ĵ(θ))/h``: ``h M₂/2 + 2σ/h``, minimised at ``h* = 2 sqrt(σ/M₂)``, where
+      ``M₂ = derivative_bound`` bounds ``|J''|``;
+    * central ``(Ĵ(θ+h) - Ĵ(θ-h))/(2h)``: ``h² M₃/6 + σ/h``, minimised at ``h* = (3σ/M₃)^(1/3)``,
+      where ``M₃ = derivative_bound`` bounds the third derivative.
+
+    (For independent noise of standard deviation σ the root-mean-square error is minimised at
+    ``2^(3/4) sqrt(σ/M₂)`` for forward differences — the same rate, a constant 16 % smaller — and at
+    the same ``(3σ/M₃)^(1/3)`` for central ones.)
     """
     noise_std = number("noise_std", noise_std, 0.0)
     derivative_bound = number("derivative_bound", derivative_bound, 0.0, low_open=True)

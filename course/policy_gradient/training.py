@@ -244,15 +244,19 @@ def fd_estimator(
     scale: float | np.ndarray = 0.1,
     n_perturbations: int | None = None,
     method: Literal["forward", "central"] = "central",
-    kind: Literal["gaussian", "rademacher", "antithetic", "coordinate"] = "antithetic",
+    kind: Literal["gaussian", "rademacher", "antithetic", "coordinate"] = "gaussian",
 ) -> Estimator:
     """Finite-difference regression (lecture §3.2) with fresh perturbations every iteration:
     :func:`~course.policy_gradient.finite_differences.perturbations` and
-    :func:`~course.policy_gradient.finite_differences.finite_difference_gradient`."""
+    :func:`~course.policy_gradient.finite_differences.finite_difference_gradient`. Forward differences
+    need one-sided perturbations (``kind="gaussian"`` or ``"rademacher"``)."""
     n_params = count("n_params", n_params)
     generator(rng)
     option("method", method, METHODS)
     option("kind", kind, KINDS)
+    if method == "forward" and kind in ("antithetic", "coordinate"):
+        raise ValueError(f"forward differences with kind={kind!r} (± pairs, ΔΘᵀ1 = 0) would be central differences in "
+                         "disguise: J_ref cancels from the regression. Use kind='gaussian', or method='central'")
 
     def estimate(theta: np.ndarray) -> GradientEstimate:
         d = perturbations(n_params, rng, scale=scale, n_perturbations=n_perturbations, kind=kind)

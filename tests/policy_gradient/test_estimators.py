@@ -1,15 +1,18 @@
 """Gradient estimators against the closed-form LQR gradient, with their own standard errors."""
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
+import scipy.optimize
 
 from course.policy_gradient import finite_differences as fdm
 from course.policy_gradient import likelihood_ratio as lr
 from course.policy_gradient import lqr
 from course.policy_gradient import natural_gradient as ng
 from course.policy_gradient import training
+from course.policy_gradient.finite_differences import central_differences
 from course.policy_gradient.rollouts import make_sampler
 
 
@@ -73,9 +76,19 @@ def test_finite_differences_exact_orders(task, theta):
             errs[method].append(np.linalg.norm(fdm.finite_difference_gradient(j, theta, d, method).gradient - truth))
     assert 1.6 < errs["forward"][0] / errs["forward"][1] < 2.4    # O(h)
     assert 3.2 < errs["central"][0] / errs["central"][1] < 4.8    # O(h²)
-    # antithetic Gaussian perturbations: forward differences become second order too
-    d = fdm.perturbations(2, np.random.default_rng(1), scale=1e-3, n_perturbations=8)
-    assert np.linalg.norm(fdm.finite_difference_gradient(j, theta, d, "forward").gradient - truth) < 1e-4 * np.linalg.norm(truth)
+    # antithetic (±δθ) perturbations would make "forward" the central estimator: refused, as is ±h·e_k
+    for kind in ("antithetic", "coordinate"):
+        d = fdm.perturbations(2, np.random.default_rng(1), scale=1e-3, n_perturbations=8, kind=kind)
+        with pytest.raises(ValueError, match="one-sided perturbations"):
+            fdm.finite_difference_gradient(j, theta, d, "forward")
+        with pytest.raises(ValueError, match="central differences in disguise"):
+            training.fd_estimator(j, 2, np.random.default_rng(1), method="forward", kind=kind)
+        # the same perturbations serve central differences
+        assert np.linalg.norm(fdm.finite_difference_gradient(j, theta, d, "central").gradient - truth) < 1e-4 * np.linalg.norm(truth)
+    # the default perturbations are one-sided Gaussian ones: forward differences are forward, O(h)
+    errs = [np.linalg.norm(fdm.finite_difference_gradient(j, theta, h * fdm.perturbations(2, np.random.default_rng(2)),
+                                                          "forward").gradient - truth) for h in (0.1, 0.05)]
+    assert 1.6 < errs[0] / errs[1] < 2.4
 
 
 @pytest.mark.parametrize("method", ["forward", "central"])
@@ -86,9 +99,49 @@ def test_finite_differences_with_rollouts_within_standard_error(task, theta, met
     truth = lqr.return_gradient(task, theta)
     noisy = fdm.finite_difference_gradient(lambda t: lqr.simulate(task, t, 4000, rng), theta, d, method)
     assert np.all(np.abs(noisy.gradient - exact) / noisy.stderr < 4)
-    # the deterministic (truncation) part is negligible against the statistical error
-    assert np.all(np.abs(exact - truth) < 0.2 * noisy.stderr)
+    if method == "central":
+        # the deterministic (truncation) part is O(h²): negligible against the statistical error
+        assert np.all(np.abs(exact - truth) < 0.2 * noisy.stderr)
+    else:
+        # forward differences keep their O(h) bias, ½(ΔΘᵀΔΘ)⁻¹ΔΘᵀ q with q_i = δθ_iᵀ ∇²J δθ_i, up to O(h²)
+        hess = central_differences(lambda t: lqr.return_gradient(task, t), theta, 1e-5)
+        j = lambda t: lqr.expected_return(task, t)
+        residual = []
+        for dd in (d, d / 2):
+            bias = 0.5 * np.linalg.lstsq(dd, np.einsum("ik,kl,il->i", dd, hess, dd), rcond=None)[0]
+            residual.append(np.linalg.norm(fdm.finite_difference_gradient(j, theta, dd, "forward").gradient - truth - bias))
+            assert residual[-1] < 0.1 * np.linalg.norm(bias)
+        assert 3.0 < residual[0] / residual[1] < 5.0          # what is left is O(h²)
+        assert np.linalg.norm(exact - truth) > 0.1 * np.linalg.norm(noisy.stderr)   # visible against the noise
     assert noisy.n_env_steps == (5 if method == "forward" else 8) * 4000 * task.horizon
+
+
+@pytest.mark.parametrize("method", ["forward", "central"])
+def test_optimal_perturbation_size_minimises_the_worst_case_error_under_noise(method):
+    """J(θ) = ½M₂θ² + θ (forward) or M₃θ³/6 (central), every evaluation off by ±σ: the library's
+    difference quotient has worst-case error h·M₂/2 + 2σ/h (forward) or h²M₃/6 + σ/h (central), and
+    ``optimal_perturbation_size`` is where that measured error is smallest."""
+    sigma, m, theta = 1e-3, 4.0, np.array([0.3])
+    j = (lambda t: 0.5 * m * t[0] ** 2 + t[0]) if method == "forward" else (lambda t: m * t[0] ** 3 / 6)
+    truth = (m * theta[0] + 1.0) if method == "forward" else (m * theta[0] ** 2 / 2)
+
+    def worst_error(h):
+        errs = []
+        for s_plus, s_ref in itertools.product((-1, 1), repeat=2):
+            noisy = lambda t: j(t) + sigma * (s_plus if t[0] > theta[0] else s_ref)   # the reference or θ - h: s_ref
+            g = fdm.finite_difference_gradient(noisy, theta, np.array([[h]]), method).gradient[0]
+            errs.append(abs(g - truth))
+        return max(errs)
+
+    h_star = fdm.optimal_perturbation_size(sigma, m, method)
+    found = scipy.optimize.minimize_scalar(worst_error, bounds=(1e-4, 1.0), method="bounded", options={"xatol": 1e-9})
+    assert found.x == pytest.approx(h_star, rel=1e-3)
+    bound = h_star * m / 2 + 2 * sigma / h_star if method == "forward" else h_star**2 * m / 6 + sigma / h_star
+    assert worst_error(h_star) == pytest.approx(bound, rel=1e-6)
+    if method == "forward":
+        assert h_star == pytest.approx(2 * np.sqrt(sigma / m), rel=1e-12)
+    for h in (h_star / 3, 3 * h_star):                                   # smaller: noise; larger: truncation
+        assert worst_error(h) > 1.3 * worst_error(h_star)
 
 
 def test_regression_rejects_degenerate_perturbations():
