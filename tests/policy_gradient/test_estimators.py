@@ -14,6 +14,7 @@ from course.policy_gradient import natural_gradient as ng
 from course.policy_gradient import training
 from course.policy_gradient.finite_differences import central_differences
 from course.policy_gradient.rollouts import make_sampler
+from course.policy_gradient.trajectories import GradientEstimate
 
 
 def zscore(est, truth):
@@ -246,3 +247,25 @@ def test_fisher_floor_bounds_the_step_of_a_collapsed_fisher():
     f = np.zeros((3, 3))
     g = np.array([1.0, 0.0, -1.0])
     np.testing.assert_allclose(ng.solve_fisher(f, g, damping=0.0, floor=0.5), 2 * g)
+
+
+def test_constant_step_has_a_noise_floor_robbins_monro_converges():
+    """Noisy gradient of J = -½‖θ - θ*‖²: ĝ = -(θ - θ*) + σz. A constant step α leaves the stationary error
+    E‖θ - θ*‖² = K ασ²/(2 - α) (Σα² = ∞); α_h = α₀/(1 + h/τ) (Σα = ∞, Σα² < ∞) drives it to zero."""
+    target, sigma, alpha = np.array([1.0, -2.0]), 1.0, 0.5
+
+    def run(rule, n=4000):
+        rng = np.random.default_rng(0)
+        est = lambda th: GradientEstimate(-(th - target) + sigma * rng.standard_normal(2))
+        return training.train(est, np.zeros(2), rule, n)
+
+    const = run(training.constant_step(alpha))
+    rm = run(training.robbins_monro_step(alpha, tau=10.0))
+    err = lambda h: np.sum((np.array(h.thetas[1:]) - target) ** 2, axis=1)
+    floor = 2 * alpha * sigma**2 / (2 - alpha)
+    assert np.mean(err(const)[1000:]) == pytest.approx(floor, rel=0.15)
+    assert np.mean(err(rm)[-500:]) < 0.02 * floor
+    np.testing.assert_allclose(rm.step, alpha / (1 + np.arange(4000) / 10.0), rtol=1e-14)
+    np.testing.assert_allclose(const.step, alpha)
+    slow = run(training.robbins_monro_step(alpha, tau=10.0, power=0.6))
+    np.testing.assert_allclose(slow.step, alpha / (1 + np.arange(4000) / 10.0) ** 0.6, rtol=1e-14)
