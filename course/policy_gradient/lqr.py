@@ -148,6 +148,15 @@ def _spectral_ok(task: LQR, acl: np.ndarray) -> bool:
     return np.sqrt(task.gamma) * np.abs(np.linalg.eigvals(acl)).max() < 1.0
 
 
+def _no_overflow(what: str, values: np.ndarray, acl: np.ndarray) -> np.ndarray:
+    """``values``, or ``ValueError`` if the closed loop blew them past double precision (J would be NaN)."""
+    if not np.all(np.isfinite(values)):
+        radius = float(np.abs(np.linalg.eigvals(acl)).max()) if np.all(np.isfinite(acl)) else float("inf")
+        raise ValueError(f"the {what} overflow over the horizon: the closed loop A + Bθ has spectral radius {radius:.3g}, "
+                         "so J(θ) is -inf in double precision")
+    return values
+
+
 def state_moments(task: LQR, theta: np.ndarray) -> np.ndarray:
     """Second moments ``Σ_k = E[x_k x_kᵀ]``, ``Σ_{k+1} = A_θ Σ_k A_θᵀ + N``, shape ``(H, n, n)``.
 
@@ -164,9 +173,10 @@ def state_moments(task: LQR, theta: np.ndarray) -> np.ndarray:
         return sig[None]
     out = np.empty((task.horizon, task.n_states, task.n_states))
     out[0] = task.Sigma0
-    for k in range(1, task.horizon):
-        out[k] = acl @ out[k - 1] @ acl.T + noise
-    return out
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(1, task.horizon):
+            out[k] = acl @ out[k - 1] @ acl.T + noise
+    return _no_overflow("state moments", out, acl)
 
 
 def value_matrices(task: LQR, theta: np.ndarray) -> np.ndarray:
@@ -176,16 +186,17 @@ def value_matrices(task: LQR, theta: np.ndarray) -> np.ndarray:
     """
     th = task.policy.gain(theta)
     acl = closed_loop(task, th)
-    q_th = task.Q + th.T @ task.R @ th
     g = task.gamma
     if task.horizon is None:
         if not _spectral_ok(task, acl):
             raise ValueError("the closed loop sqrt(γ)(A + Bθ) is unstable: the infinite-horizon return is -inf")
-        return scipy.linalg.solve_discrete_lyapunov(np.sqrt(g) * acl.T, q_th)[None]
+        return scipy.linalg.solve_discrete_lyapunov(np.sqrt(g) * acl.T, task.Q + th.T @ task.R @ th)[None]
     out = np.zeros((task.horizon + 1, task.n_states, task.n_states))
-    for k in range(task.horizon - 1, -1, -1):
-        out[k] = q_th + g * acl.T @ out[k + 1] @ acl
-    return out
+    with np.errstate(over="ignore", invalid="ignore"):
+        q_th = task.Q + th.T @ task.R @ th
+        for k in range(task.horizon - 1, -1, -1):
+            out[k] = q_th + g * acl.T @ out[k + 1] @ acl
+    return _no_overflow("value matrices", out, acl)
 
 
 def expected_return(task: LQR, theta: np.ndarray) -> float:
@@ -199,8 +210,8 @@ def expected_return(task: LQR, theta: np.ndarray) -> float:
     if task.horizon is None:
         p = value_matrices(task, th)[0]
         return -float(np.trace(p @ task.Sigma0) + (trw + g * np.trace(p @ task.noise_input)) / (1 - g))
-    q_th = task.Q + th.T @ task.R @ th
     sig = state_moments(task, th)
+    q_th = task.Q + th.T @ task.R @ th
     w = g ** np.arange(task.horizon)
     return -float(np.sum(w * (np.einsum("ij,kji->k", q_th, sig) + trw)))
 
@@ -264,8 +275,13 @@ def optimal_theta(task: LQR) -> np.ndarray:
     starting from the Riccati gain.
     """
     g = task.gamma
-    p = scipy.linalg.solve_discrete_are(np.sqrt(g) * task.A, np.sqrt(g) * task.B, task.Q, task.R)
-    th = -g * np.linalg.solve(task.R + g * task.B.T @ p @ task.B, task.B.T @ p @ task.A)
+    try:
+        p = scipy.linalg.solve_discrete_are(np.sqrt(g) * task.A, np.sqrt(g) * task.B, task.Q, task.R)
+        th = -g * np.linalg.solve(task.R + g * task.B.T @ p @ task.B, task.B.T @ p @ task.A)
+    except (np.linalg.LinAlgError, ValueError):
+        if task.horizon is None:
+            raise ValueError("(√γA, √γB) is not stabilisable: no stationary gain has a finite infinite-horizon return") from None
+        th = np.zeros((task.n_actions, task.n_states))       # a finite horizon has an optimum all the same
     if task.horizon is None:
         return th.ravel()
     key = "optimal_theta"

@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 import scipy.special
 
-from ._validation import count, gain_matrix, matrix, real_array
+from ._validation import count, gain_matrix, generator, matrix, real_array
 
 __all__ = ["Policy", "LinearGaussianPolicy", "SoftmaxPolicy", "LogisticPolicy"]
 
@@ -107,7 +107,7 @@ class LinearGaussianPolicy:
     def sample(self, theta: np.ndarray, states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """``u = Θφ(x) + L z``, ``LLᵀ = W``, ``z ~ N(0, I)``."""
         mean = self.mode(theta, states)
-        return mean + rng.standard_normal(mean.shape) @ np.linalg.cholesky(self.cov).T
+        return mean + generator(rng).standard_normal(mean.shape) @ np.linalg.cholesky(self.cov).T
 
     def _residual(self, theta, states, actions):
         mean = self.mode(theta, states)
@@ -219,7 +219,7 @@ class SoftmaxPolicy(_ScaledLinearFeatures):
     def sample(self, theta: np.ndarray, states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Inverse-CDF sampling from the categorical distribution, one uniform per state."""
         p = self.probs(theta, states)
-        u = rng.random(p.shape[:-1] + (1,))
+        u = generator(rng).random(p.shape[:-1] + (1,))
         return np.minimum((np.cumsum(p, axis=-1) < u).sum(axis=-1), self.n_actions - 1)
 
     def log_prob(self, theta: np.ndarray, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -291,7 +291,7 @@ class LogisticPolicy(_ScaledLinearFeatures):
     def sample(self, theta: np.ndarray, states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """``a = 1[u < σ(z)]`` with one uniform ``u`` per state."""
         p1 = scipy.special.expit(self.logit(theta, states))
-        return (rng.random(p1.shape) < p1).astype(np.int64)
+        return (generator(rng).random(p1.shape) < p1).astype(np.int64)
 
     def log_prob(self, theta: np.ndarray, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """``log π(a|x) = -log(1 + exp(-(2a-1) z))`` (stable softplus form)."""

@@ -83,7 +83,7 @@ class Trajectories:
             if bad.any():
                 where = np.argwhere(bad)[0]
                 raise ValueError(f"{name} contain {int(bad.sum())} NaN or inf value(s), first at index {tuple(int(i) for i in where)}: "
-                                 "the environment (or the reward function) produced them")
+                                 "the simulation produced them (the environment or its reward, or an exploding closed loop)")
         number("gamma", self.gamma, 0.0, 1.0, low_open=True)
 
     @property
