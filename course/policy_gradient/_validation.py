@@ -20,14 +20,14 @@ def real_array(name: str, value, shape: tuple[int, ...] | None = None, finite: b
         a = np.asarray(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a numeric array, got {type(value).__name__} {value!r:.80}") from None
-    if np.iscomplexobj(a):
+    if a.dtype.kind == "c":
         raise ValueError(f"{name} must be real, got a complex array (numpy would silently drop the imaginary part)")
     if a.dtype.kind not in "iuf":
         raise ValueError(f"{name} must be a numeric array, got dtype {a.dtype} ({value!r:.80})")
     a = a.astype(float, copy=False)
     if shape is not None and a.shape != tuple(shape):
         raise ValueError(f"{name} must have shape {tuple(shape)}, got {a.shape}")
-    if finite and not np.all(np.isfinite(a)):
+    if finite and not np.isfinite(a).all():
         bad = int(np.size(a) - np.count_nonzero(np.isfinite(a)))
         raise ValueError(f"{name} must be finite, got {bad} NaN or inf value(s) of {a.size}")
     return a
@@ -98,6 +98,6 @@ def gain_matrix(theta, rows: int, cols: int, name: str = "theta") -> np.ndarray:
     th = real_array(name, theta, finite=False)
     if th.shape not in ((rows * cols,), (rows, cols)):
         raise ValueError(f"{name} must have shape ({rows * cols},) (or ({rows}, {cols}) as a matrix), got {th.shape}")
-    if not np.all(np.isfinite(th)):
+    if not np.isfinite(th).all():
         raise ValueError(f"{name} must be finite, got {th.ravel()}")
     return th.reshape(rows, cols)

@@ -9,7 +9,7 @@ state with a ``ValueError`` (a NaN θ would otherwise act silently: "always acti
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -39,7 +39,7 @@ def _check_states(states: np.ndarray, n_states: int) -> np.ndarray:
     x = real_array("states", states, finite=False)
     if x.ndim == 0 or x.shape[-1] != n_states:
         raise ValueError(f"states must have last axis of length {n_states}, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():
         raise ValueError("states must be finite, got NaN or inf (check the environment's observations)")
     return x
 
@@ -66,6 +66,8 @@ class LinearGaussianPolicy:
     n_actions: int
     cov: np.ndarray
     bias: bool = False
+    _chol: np.ndarray = field(init=False, repr=False, compare=False)   # L, LLᵀ = W
+    _cov_inv: np.ndarray = field(init=False, repr=False, compare=False)  # W⁻¹
 
     def __post_init__(self) -> None:
         _check_sizes(self)
@@ -73,10 +75,12 @@ class LinearGaussianPolicy:
         if not np.allclose(cov, cov.T):
             raise ValueError("cov must be symmetric")
         try:
-            np.linalg.cholesky(cov)
+            chol = np.linalg.cholesky(cov)
         except np.linalg.LinAlgError:
             raise ValueError(f"cov must be positive definite, min eigenvalue {np.linalg.eigvalsh(cov).min():g}") from None
         object.__setattr__(self, "cov", cov)
+        object.__setattr__(self, "_chol", chol)
+        object.__setattr__(self, "_cov_inv", np.linalg.inv(cov))
 
     @classmethod
     def with_std(cls, n_states: int, n_actions: int, std: float | np.ndarray, bias: bool = False) -> "LinearGaussianPolicy":
@@ -107,7 +111,7 @@ class LinearGaussianPolicy:
     def sample(self, theta: np.ndarray, states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """``u = Θφ(x) + L z``, ``LLᵀ = W``, ``z ~ N(0, I)``."""
         mean = self.mode(theta, states)
-        return mean + generator(rng).standard_normal(mean.shape) @ np.linalg.cholesky(self.cov).T
+        return mean + generator(rng).standard_normal(mean.shape) @ self._chol.T
 
     def _residual(self, theta, states, actions):
         mean = self.mode(theta, states)
@@ -117,26 +121,25 @@ class LinearGaussianPolicy:
     def log_prob(self, theta: np.ndarray, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """``log N(u; Θφ, W) = -½ εᵀW⁻¹ε - ½ log det(2πW)``."""
         eps = self._residual(theta, states, actions)
-        winv = np.linalg.inv(self.cov)
         _, logdet = np.linalg.slogdet(2 * np.pi * self.cov)
-        return -0.5 * np.einsum("...i,ij,...j->...", eps, winv, eps) - 0.5 * logdet
+        return -0.5 * np.einsum("...i,ij,...j->...", eps, self._cov_inv, eps) - 0.5 * logdet
 
     def grad_log_prob(self, theta: np.ndarray, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """``∇_θ log π(u|x) = vec(W⁻¹(u - Θφ) φᵀ)``, shape ``states.shape[:-1] + (n_params,)`` (lecture §3.3)."""
         eps = self._residual(theta, states, actions)
         phi = _features(_check_states(states, self.n_states), self.bias)
-        we = eps @ np.linalg.inv(self.cov)  # W symmetric
+        we = eps @ self._cov_inv  # W symmetric
         return (we[..., :, None] * phi[..., None, :]).reshape(eps.shape[:-1] + (self.n_params,))
 
     def fisher(self, theta: np.ndarray, states: np.ndarray) -> np.ndarray:
         """Per-step Fisher averaged over the given states: ``W⁻¹ ⊗ mean(φφᵀ)`` (exact in the action)."""
         phi = _features(_check_states(states, self.n_states), self.bias).reshape(-1, self.n_features)
-        return np.kron(np.linalg.inv(self.cov), phi.T @ phi / len(phi))
+        return np.kron(self._cov_inv, phi.T @ phi / len(phi))
 
     def kl(self, theta_old: np.ndarray, theta_new: np.ndarray, states: np.ndarray) -> np.ndarray:
         """``KL(π_old(·|x) ‖ π_new(·|x)) = ½ ΔμᵀW⁻¹Δμ`` per state (same covariance)."""
         d = self.mode(theta_new, states) - self.mode(theta_old, states)
-        return 0.5 * np.einsum("...i,ij,...j->...", d, np.linalg.inv(self.cov), d)
+        return 0.5 * np.einsum("...i,ij,...j->...", d, self._cov_inv, d)
 
 
 class _ScaledLinearFeatures:
