@@ -294,6 +294,8 @@ ENV_CASES = [
     # bad reset options and actions
     ("ThrowEnv().reset(options={'target': float('nan')})", r"options\['target'\] must lie in"),
     ("(lambda e: (e.reset(seed=0), e.step(np.array([float('nan')]))))(PendulumSwingUpEnv())", "action must be finite"),
+    ("(lambda e: (e.reset(seed=0), e.step(np.array([0.5 + 1j]))))(PendulumSwingUpEnv())", "action must be real"),
+    ("(lambda e: (e.reset(seed=0), e.step(np.full(6, 0.1j))))(ThrowEnv())", "action must be real"),
 ]
 
 _ENV_RUNNER = textwrap.dedent("""

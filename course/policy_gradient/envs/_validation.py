@@ -8,6 +8,8 @@ from gymnasium import spaces
 
 def validate_box_action(action, space: spaces.Box) -> np.ndarray:
     """Return ``action`` as a float array of the space's shape, or raise ValueError saying what is wrong."""
+    if np.iscomplexobj(action):
+        raise ValueError(f"action must be real, got complex {action!r} (numpy would silently drop the imaginary part)")
     try:
         a = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError):
