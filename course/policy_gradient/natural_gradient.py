@@ -91,8 +91,8 @@ def solve_fisher(
     policy has F → 0, and ``F⁻¹g`` with the KL step length would then explode).
 
     * ``"cholesky"``: ``scipy.linalg.solve`` with ``assume_a="pos"``;
-    * ``"cg"``: conjugate gradients on the damped system (only matrix-vector products, as for large
-      policies);
+    * ``"cg"``: conjugate gradients on the damped system (the method of large policies, where only
+      products Fv are affordable; here the matrix is at hand and its eigenvalues are checked first);
     * ``"pinv"``: the minimum-norm solution ``F⁺g``, eigenvalues below ``damping · max eig``
       discarded (no Tikhonov shift): the natural gradient of a redundant parameterisation (softmax),
       ``d = 0`` for ``F = 0``.
