@@ -13,10 +13,17 @@ from .grading import grader
 
 def _build(args) -> int:
     paths = [Path(p) for p in args.notebooks] or notebooks.lecture_notebooks()
-    if not paths:
-        print("no lecture notebooks found in notebooks/", file=sys.stderr)
+    try:
+        if not paths:
+            raise notebooks.NotebookError("no lecture notebooks found in notebooks/")
+        if not args.out.strip():
+            raise notebooks.NotebookError("--out is empty; expected a folder (the default is build/)")
+        for path in paths:
+            notebooks.read(path)
+        notebooks.build(paths, Path(args.out), html=not args.no_html)
+    except notebooks.NotebookError as exc:
+        print(f"course build: {exc}", file=sys.stderr)
         return 1
-    notebooks.build(paths, Path(args.out), html=not args.no_html)
     return 0
 
 

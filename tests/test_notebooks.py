@@ -1,9 +1,12 @@
-"""Every lecture and solution notebook runs top to bottom in a fresh kernel; none is committed
-with outputs."""
+"""Every lecture and solution notebook runs top to bottom in a fresh kernel, with stock nbconvert and
+with nbmake, without a stall; none is committed with outputs."""
 
 from __future__ import annotations
 
+import re
+import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import nbformat
@@ -13,7 +16,12 @@ from course import notebooks
 
 ROOT = Path(__file__).resolve().parents[1]
 
-EXECUTED = sorted((ROOT / "notebooks").glob("*.ipynb")) + sorted((ROOT / "solutions").glob("*.ipynb"))
+LECTURES = notebooks.lecture_notebooks(ROOT)
+EXECUTED = LECTURES + sorted((ROOT / "solutions").glob("*.ipynb"))
+# A runner that misses an execute reply (jupyter/nbclient#312) waits a whole cell timeout (60 s and more)
+# before the next cell starts; a runner that works takes milliseconds. Half a minute tells them apart
+# on any machine.
+STALL = 30.0
 
 
 def _committed_notebooks():
@@ -38,6 +46,7 @@ def test_executes_in_a_fresh_kernel(path, executed):
     result = executed(path)
     errors = [o for c in result.notebook.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors
+    assert notebooks.longest_wait(result.notebook) < STALL, f"{path.name}: the runner stalled between two cells"
     if path.parent.name == "notebooks":
         assert notebooks.count_figures(result.notebook) > 0, f"{path.name} rendered no figures"
 
@@ -47,30 +56,53 @@ def test_outputs_are_detected():
     assert notebooks.outputs_of(nb) == [0]
 
 
-def test_sliced_waits_find_a_message_that_one_long_poll_misses():
-    """The shell-channel fix (course.notebooks._Client): a poll that, like zmq's asyncio poll after a
-    send on the same socket, does not wake for a message arriving while it waits, is re-polled in
-    short slices, so the message is picked up by the next slice rather than at the deadline."""
-    import asyncio
-    import time
-    from queue import Empty
+# What makes stock runners stall: an ipywidgets Output widget (``interact``, ``interactive``,
+# ``interactive_output`` and ``widgets.Output`` all make one). course.widgets.explore draws without one.
+STALLING = re.compile(r"\b(interact|interactive|interact_manual|interactive_output)\s*\(|@\s*(widgets\.)?interact|\bOutput\s*\(")
 
-    arrives = time.monotonic() + 0.3
-    waits: list[float] = []
 
-    async def deaf_get_msg(timeout=None):
-        waits.append(timeout)
-        if time.monotonic() >= arrives:
-            return {"msg_type": "execute_reply"}
-        await asyncio.sleep(timeout)  # misses the arrival
-        raise Empty
+@pytest.mark.parametrize("path", _committed_notebooks(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_output_widgets(path):
+    nb = nbformat.read(path, as_version=4)
+    found = [i for i, c in enumerate(nb.cells) if c.cell_type == "code" and STALLING.search(c.source)]
+    assert not found, (f"{path.name}, cells {found}: interact/Output widgets stall nbconvert and nbmake "
+                       "(jupyter/nbclient#312); build the figure with course.widgets.explore")
 
-    sliced = notebooks.sliced_waits(deaf_get_msg, step=0.05)
-    assert asyncio.run(sliced(timeout=30.0)) == {"msg_type": "execute_reply"}
-    assert all(w <= 0.05 for w in waits) and sum(waits) < 30.0 / 2  # one poll would have waited 30 s
 
-    waits.clear()
-    arrives = float("inf")
-    with pytest.raises(Empty):
-        asyncio.run(sliced(timeout=0.2))
-    assert all(w <= 0.05 for w in waits) and sum(waits) <= 0.2 + 1e-9  # the deadline is kept
+def test_the_stall_pattern_is_recognised():
+    for stalls in ("interact(show, b=(0, 1))", "@widgets.interact(x=1)\ndef f(x): pass", "out = widgets.Output()",
+                   "w = interactive(f, x=1)"):
+        assert STALLING.search(stalls), stalls
+    for fine in ("explore(show, b=(0, 1))", "interactive_figure = 1", "# interact with the figure"):
+        assert not STALLING.search(fine), fine
+
+
+def test_nbmake_runs_every_lecture_notebook_without_a_stall(tmp_path):
+    """pytest's nbmake plugin on a copy of the lecture notebooks; ``--overwrite`` keeps the executed
+    copies, whose timings show any stall. (The execution test above is the stock nbconvert run:
+    course.notebooks.execute is nbconvert's ExecutePreprocessor.) The cell timeout is a generous 300 s,
+    as in the execution test: a cell of a loaded CI machine may need more than a minute, while a stall
+    shows whatever the timeout, as a wait of all of it. ``bash scripts/stock-runs`` runs both tools
+    with 60 s, ten times each."""
+    copies = []
+    for path in LECTURES:
+        shutil.copy(path, tmp_path / path.name)
+        copies.append(tmp_path / path.name)
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--nbmake", "--nbmake-timeout=300",
+                           "--overwrite", *map(str, copies)], cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
+    assert f"{len(copies)} passed" in done.stdout
+    for copy in copies:
+        wait = notebooks.longest_wait(nbformat.read(copy, as_version=4))
+        assert wait < STALL, f"{copy.name}: nbmake waited {wait:.0f} s between two cells"
+
+
+def test_longest_wait_reads_the_gap_between_a_reply_and_the_next_cell():
+    def cell(start, reply):
+        return nbformat.v4.new_code_cell("1", metadata={"execution": {
+            "iopub.execute_input": f"2026-01-01T00:00:{start:06.3f}Z", "shell.execute_reply": f"2026-01-01T00:00:{reply:06.3f}Z"}})
+
+    nb = nbformat.v4.new_notebook(cells=[cell(0, 1), nbformat.v4.new_markdown_cell("x"), cell(1.25, 2), cell(47, 48)])
+    assert notebooks.longest_wait(nb) == pytest.approx(45.0)  # the third cell started 45 s after the second's reply
+    with pytest.raises(ValueError, match="no execution timings"):
+        notebooks.longest_wait(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1"), nbformat.v4.new_code_cell("2")]))
