@@ -15,10 +15,10 @@ if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; 
   echo "  [1/3] virtual environment" >&2
   "$PY" -m venv "$VENV"
   echo "  [2/3] pip" >&2
-  "$VENV/bin/python" -m pip install --quiet --upgrade pip >&2
+  "$VENV/bin/python" -m pip install --quiet --upgrade pip > "$VENV/pip.log" 2>&1 || { tail -20 "$VENV/pip.log" >&2; exit 1; }
   echo "  [3/3] the course and its dependencies (one line per package; full log: $VENV/pip.log)" >&2
   # pip's own lines, cut to one per package: progress without the noise (the full log is kept).
-  if ! "$VENV/bin/python" -m pip install --progress-bar off -e "$ROOT[$EXTRA]" 2>&1 | tee "$VENV/pip.log" \
+  if ! "$VENV/bin/python" -m pip install --progress-bar off -e "$ROOT[$EXTRA]" 2>&1 | tee -a "$VENV/pip.log" \
       | awk '/^Collecting /{ printf "        %s\n", $2; fflush() }' >&2; then
     echo "pip failed; the end of $VENV/pip.log:" >&2
     grep -v "^WARNING: Location" "$VENV/pip.log" | tail -20 >&2

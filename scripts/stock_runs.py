@@ -31,6 +31,15 @@ from course import notebooks
 STALL = 30.0
 
 
+def _reason(text: str) -> str:
+    """One line for a failed run: the timeout or exception nbclient reported, and the cell it was in."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    why = next((ln for ln in reversed(lines) if "timed out" in ln or "Timeout waiting" in ln or "Error:" in ln), lines[-1] if lines else "?")
+    start = next((i for i, ln in enumerate(lines) if ln.startswith("Here is a preview")), None)
+    cell = next((ln for ln in lines[start + 1:] if ln.strip("-")), "") if start is not None else ""
+    return (why + (f" [cell: {cell[:80]}]" if cell else ""))[:220]
+
+
 def _wait(path: Path) -> float | None:
     try:
         return notebooks.longest_wait(nbformat.read(path, as_version=4))
@@ -45,7 +54,7 @@ def nbconvert_run(path: Path, timeout: float, tmp: Path) -> dict:
     done = subprocess.run([sys.executable, "-m", "nbconvert", "--to", "notebook", "--execute", f"--ExecutePreprocessor.timeout={timeout:g}",
                            "--output", "executed", str(copy)], capture_output=True, text=True, cwd=tmp)
     seconds = time.monotonic() - started
-    why = "" if done.returncode == 0 else (done.stderr.strip().splitlines() or ["?"])[-1][:160]
+    why = "" if done.returncode == 0 else _reason(done.stderr)
     return dict(tool="nbconvert", notebook=path.name, seconds=seconds, ok=done.returncode == 0,
                 wait=_wait(tmp / "executed.ipynb") if done.returncode == 0 else None, why=why)
 
@@ -66,7 +75,7 @@ def nbmake_round(paths: list[Path], timeout: float, tmp: Path) -> list[dict]:
             failure = case.find("error")
         rows.append(dict(tool="nbmake", notebook=name, seconds=float(case.get("time", "nan")), ok=failure is None,
                          wait=_wait(tmp / name) if failure is None else None,
-                         why="" if failure is None else (failure.get("message") or "")[:160].replace("\n", " ")))
+                         why="" if failure is None else _reason((failure.get("message") or "") + "\n" + (failure.text or ""))))
     return rows
 
 
@@ -81,22 +90,23 @@ def main(argv=None) -> int:
     env_note = f"load average at start {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
     print(f"{len(paths)} notebooks x {args.rounds} rounds, cell timeout {args.timeout:g} s; {env_note}", flush=True)
     rows = []
+
+    def report(row):
+        wait = "-" if row["wait"] is None else f"{row['wait']:.3f}"
+        print(f"round {row['round']:2d}  {row['tool']:<9} {row['notebook']:<36} {row['seconds']:6.1f} s  "
+              f"{'ok' if row['ok'] else 'FAILED'}  longest wait {wait} s  load {os.getloadavg()[0]:4.1f}  {row['why']}", flush=True)
+        rows.append(row)
+
     for r in range(1, args.rounds + 1):
         for tool in args.tools.split(","):
             with tempfile.TemporaryDirectory(prefix="stock-runs-") as tmp:
                 if tool == "nbconvert":
-                    got = []
                     for p in paths:
                         with tempfile.TemporaryDirectory(dir=tmp) as one:
-                            got.append(nbconvert_run(p, args.timeout, Path(one)))
+                            report(dict(nbconvert_run(p, args.timeout, Path(one)), round=r))
                 else:
-                    got = nbmake_round(paths, args.timeout, Path(tmp))
-            for row in got:
-                row["round"] = r
-                wait = "-" if row["wait"] is None else f"{row['wait']:.3f}"
-                print(f"round {r:2d}  {row['tool']:<9} {row['notebook']:<36} {row['seconds']:6.1f} s  "
-                      f"{'ok' if row['ok'] else 'FAILED'}  longest wait {wait} s  {row['why']}", flush=True)
-            rows.extend(got)
+                    for row in nbmake_round(paths, args.timeout, Path(tmp)):
+                        report(dict(row, round=r))
     print(f"\nsummary (load average now {os.getloadavg()[0]:.1f}):")
     stalls = 0
     for tool in args.tools.split(","):

@@ -106,3 +106,32 @@ def test_longest_wait_reads_the_gap_between_a_reply_and_the_next_cell():
     assert notebooks.longest_wait(nb) == pytest.approx(45.0)  # the third cell started 45 s after the second's reply
     with pytest.raises(ValueError, match="no execution timings"):
         notebooks.longest_wait(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1"), nbformat.v4.new_code_cell("2")]))
+
+
+def _course_build(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "course", "build", *args], cwd=cwd, capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("case", ["missing", "not json", "empty out", "out is a file", "out over the source", "failing cell"])
+def test_course_build_answers_bad_input_with_one_line_and_keeps_sources(tmp_path, case):
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 1"), nbformat.v4.new_code_cell("1 / 0")])
+    source = tmp_path / "lecture.ipynb"
+    nbformat.write(nb, source)
+    original = source.read_bytes()
+    args, expected = {
+        "missing": (["nope.ipynb"], "no such notebook: nope.ipynb"),
+        "not json": (["broken.ipynb"], "broken.ipynb is not a Jupyter notebook"),
+        "empty out": (["lecture.ipynb", "--out", ""], "--out is empty"),
+        "out is a file": (["lecture.ipynb", "--out", "lecture.ipynb", "--no-html"], "is a file, expected a folder"),
+        "out over the source": (["lecture.ipynb", "--out", ".", "--no-html"], "over the source notebook"),
+        "failing cell": (["lecture.ipynb", "--out", "out", "--no-html"], "1 of 1 notebooks failed: lecture.ipynb"),
+    }[case]
+    (tmp_path / "broken.ipynb").write_text("{not json")
+    done = _course_build(*args, cwd=tmp_path)
+    assert done.returncode == 1
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("course build: ") and expected in lines[0], done.stderr
+    assert "Traceback" not in done.stdout + done.stderr and "\x1b[" not in done.stdout + done.stderr
+    assert source.read_bytes() == original
+    if case == "failing cell":  # the failing cell, said once, on one line
+        assert "FAILED: cell 1 (1 / 0) raised ZeroDivisionError: division by zero" in done.stdout
