@@ -261,6 +261,21 @@ class LabPage:
         self.page.keyboard.press("Escape")
 
 
+def _shut_down_kernels(lab: Lab) -> None:
+    """End every session the test opened (their kernels would otherwise idle on until the suite ends)."""
+    def call(method: str, path: str):
+        req = urllib.request.Request(f"{lab.url}{path}?token={lab.token}", method=method)
+        with urllib.request.urlopen(req, timeout=10) as r:
+            return json.loads(r.read() or b"null")
+
+    try:
+        for session in call("GET", "/api/sessions") or []:
+            call("DELETE", f"/api/sessions/{session['id']}")
+    except OSError as exc:  # the server is gone: nothing left to shut down
+        print(f"could not shut down the kernels: {exc}")
+
+
 @pytest.fixture
 def jlab(page, lab):
-    return LabPage(page, lab)
+    yield LabPage(page, lab)
+    _shut_down_kernels(lab)
