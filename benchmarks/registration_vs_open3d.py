@@ -17,7 +17,7 @@ Three cloud pairs, each a known rigid motion of 10 degrees (plus a small transla
 ("-" if it does not).
 
 Ours: Gauss–Newton, SDM as the lecture defines it (clamped α, full step), SDM with a strong-Wolfe line
-search on the true objective (step_control="wolfe"), exact Newton (method="newton"), ICP, gradient.
+search on the true objective (line_search="wolfe"), exact Newton (method="newton"), ICP, gradient.
 For each method: iterations until the rotation error is below 1e-3 degree, the final error, the
 wall time per iteration (marginal: (T(N2) − T(N1))/(N2 − N1), best of a few repeats, so that
 KD-tree construction and setup are excluded for both libraries) and the ratio of our time per
@@ -41,8 +41,10 @@ import time
 import numpy as np
 
 from course.registration import HeightField, PointCloudTarget, register
-from course.registration.motion import invert_transform, random_transform, rotation_error_deg, transform_points
+from course.registration.convergence import settled_below
 from course.registration.estimation import estimate_curvatures, estimate_normals
+from course.registration.motion import rotation_error_deg
+from course.registration.problems import misaligned
 from course.registration.scans import depth_scan, load_bunny, look_at_camera, mesh_sample_target, scan_pair
 
 try:
@@ -59,33 +61,24 @@ def make_pairs(quick: bool, rng: np.random.Generator):
     V, F = load_bunny()
     scan, _ = scan_pair((V, F), angle_deg=40.0, resolution=200)
     bunny_target = mesh_sample_target(V, F, 200_000 if quick else 800_000, rng)
-    T1 = random_transform(rng, 10.0, 0.005, center=scan.points.mean(0))
+    p1 = misaligned(points=scan.points, angle_deg=10.0, shift=0.005, seed=rng)
     S = HeightField()
     cam = look_at_camera([0.0, 0.0, 5.0], [0.0, 0.0, 0.0], width=180, height=180, fov_deg=30.0)
     hscan = depth_scan(S, cam)
     dense = S.sample(200_000, rng)
     fp = S.closest_point(dense)
     h_target = PointCloudTarget(dense, fp.normal, fp.curvatures, fp.directions)
-    T2 = random_transform(rng, 10.0, 0.05, center=hscan.points.mean(0))
+    p2 = misaligned(points=hscan.points, angle_deg=10.0, shift=0.05, seed=rng)
     A, B = scan_pair((V, F), angle_deg=40.0, resolution=150 if quick else 200)
     nB = estimate_normals(B.points, k=16, viewpoint=B.camera.position)
     cB = estimate_curvatures(B.points, nB, k=20)
     s2s_target = PointCloudTarget(B.points, nB, cB.curvatures, cB.directions)
-    T3 = random_transform(rng, 10.0, 0.005, center=A.points.mean(0))
+    p3 = misaligned(points=A.points, angle_deg=10.0, shift=0.005, seed=rng)
     return [  # name, source, target, truth, max distance, what "iters<1e-3deg" counts against
-        ("bunny", transform_points(invert_transform(T1), scan.points), bunny_target, T1, 0.02, "truth"),
-        ("heightfield", transform_points(invert_transform(T2), hscan.points), h_target, T2, 0.5, "truth"),
-        ("bunny scan-to-scan", transform_points(invert_transform(T3), A.points), s2s_target, T3, 0.01, "limit"),
+        ("bunny", p1.source, bunny_target, p1.transformation, 0.02, "truth"),
+        ("heightfield", p2.source, h_target, p2.transformation, 0.5, "truth"),
+        ("bunny scan-to-scan", p3.source, s2s_target, p3.transformation, 0.01, "limit"),
     ]
-
-
-def settled_below(errors: np.ndarray, threshold: float) -> int | None:
-    """The iteration after which every error is below the threshold; None if the last one is not."""
-    errors = np.asarray(errors)
-    if len(errors) == 0 or not errors[-1] < threshold:
-        return None
-    above = np.flatnonzero(~(errors < threshold))
-    return int(above[-1]) + 1 if len(above) else 0
 
 
 def ours_errors(src, target, T, method, max_dist, n_iter, reference="truth", **kw):
@@ -217,7 +210,7 @@ def main() -> None:
                      "sdm": "ours SDM (clamped, lecture)", "sdm-wolfe": "ours SDM + Wolfe on F",
                      "newton": "ours Newton (exact Hessian)",
                      "icp": "ours ICP (p2point)", "gradient": "ours gradient + Wolfe"}[method]
-            kw = {"step_control": "wolfe"} if method == "sdm-wolfe" else {}
+            kw = {"line_search": "wolfe"} if method == "sdm-wolfe" else {}
             method = {"nocache": "gauss-newton", "sdm-wolfe": "sdm"}.get(method, method)
             errs, T_ours = ours_errors(src, tgt, T, method, max_dist, n_it, reference, **kw)
             same = rotation_error_deg(T_ours, peer_T[kind]) if kind in peer_T and method in ("gauss-newton", "icp") and not kw else None

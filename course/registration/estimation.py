@@ -23,7 +23,6 @@ __all__ = [
     "estimate_curvatures",
     "mesh_vertex_normals",
     "mesh_curvatures",
-    "mesh_target",
 ]
 
 
@@ -137,13 +136,3 @@ def mesh_curvatures(vertices: np.ndarray, faces: np.ndarray, k: int = 20) -> Cur
     """Curvatures at mesh vertices: local quadric fit (:func:`estimate_curvatures`) in the frame of
     the vertex normals (:func:`mesh_vertex_normals`)."""
     return estimate_curvatures(vertices, mesh_vertex_normals(vertices, faces), k=k)
-
-
-def mesh_target(vertices: np.ndarray, faces: np.ndarray, k: int = 20):
-    """A :class:`~course.registration.correspondences.PointCloudTarget` on the mesh vertices with
-    vertex normals and quadric-fit curvatures."""
-    from .correspondences import PointCloudTarget
-
-    normals = mesh_vertex_normals(vertices, faces)
-    est = estimate_curvatures(vertices, normals, k=k)
-    return PointCloudTarget(vertices, normals, est.curvatures, est.directions)

@@ -16,16 +16,7 @@ from scipy.linalg import cho_factor, cho_solve
 
 from .motion import hat
 
-__all__ = ["motion_matrix", "objective_gradient", "steepest_descent_direction", "point_jacobian"]
-
-
-def point_jacobian(x: np.ndarray) -> np.ndarray:
-    """A_i = [I, −[x_i]×] (n, 3, 6), so that v(x_i) = c̄ + c × x_i = A_i C (Lecture §2.2)."""
-    n = len(x)
-    A = np.empty((n, 3, 6))
-    A[:, :, :3] = np.eye(3)
-    A[:, :, 3:] = -hat(x)
-    return A
+__all__ = ["motion_matrix", "objective_gradient", "steepest_descent_direction"]
 
 
 def motion_matrix(x: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
@@ -35,7 +26,7 @@ def motion_matrix(x: np.ndarray, weights: np.ndarray | None = None) -> np.ndarra
     """
     x = np.asarray(x, dtype=float)
     if weights is None:
-        sw, sx, S = float(len(x)), np.ones(len(x)) @ x, x.T @ x  # ones @ x: 10x faster than x.sum(axis=0) on (n, 3)
+        sw, sx, S = float(len(x)), x.sum(axis=0), x.T @ x
     else:
         w = np.asarray(weights, dtype=float)
         sw, sx, S = w.sum(), w @ x, (x * w[:, None]).T @ x

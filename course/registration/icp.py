@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from ._validation import as_points
 from .gradient import motion_matrix, objective_gradient, steepest_descent_direction
+from .newton import plane_rows
 
 __all__ = [
     "best_rigid_motion",
@@ -23,6 +24,7 @@ __all__ = [
     "icp_gradient_step",
     "plane_matrix",
     "predicted_icp_rate",
+    "predicted_gradient_rate",
 ]
 
 
@@ -91,15 +93,22 @@ def icp_gradient_step(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def plane_matrix(x: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """H = Σ h_i h_iᵀ with h_i = (n_i, x_i × n_i): the Gauss–Newton (point-to-plane) matrix, also
     Σ (n_iᵀ v(x_i))² = Cᵀ H C (Lecture §2.4)."""
-    from .newton import _plane_rows
-
-    h = _plane_rows(x, normals)
+    h = plane_rows(x, normals)
     return h.T @ h
 
 
-def predicted_icp_rate(x: np.ndarray, normals: np.ndarray) -> float:
-    """Predicted linear rate of point-to-point ICP at a zero-residual optimum: 1 − λ_min(M⁻¹ H),
-    λ from the generalised eigenproblem H v = λ M v (Pottmann et al. 2006, §5; REFERENCES.md).
-    Near 1 when the shape can slide along itself (planes, surfaces of revolution)."""
+def predicted_gradient_rate(x: np.ndarray, normals: np.ndarray, step: float = 0.5) -> float:
+    """Predicted linear rate of the gradient method with the fixed step s at a zero-residual optimum
+    (Lecture §2.2–2.3): near it the pose error evolves as e_{k+1} ≈ (I − 2s M⁻¹H) e_k, so the rate is
+    max_k |1 − 2s λ_k| over the generalised eigenvalues H v = λ M v (0 ≤ λ ≤ 1), H = Σ h_i h_iᵀ,
+    h_i = (n_i, x_i × n_i), at the points x_i with normals n_i."""
     lam = eigh(plane_matrix(x, normals), motion_matrix(x), eigvals_only=True)
-    return float(1.0 - lam[0])
+    return float(np.max(np.abs(1.0 - 2.0 * step * lam)))
+
+
+def predicted_icp_rate(x: np.ndarray, normals: np.ndarray) -> float:
+    """Predicted linear rate of point-to-point ICP at a zero-residual optimum: 1 − λ_min(M⁻¹ H)
+    (Pottmann et al. 2006, §5; REFERENCES.md), the gradient method's rate at s = ½
+    (:func:`predicted_gradient_rate`). Near 1 when the shape can slide along itself (planes, surfaces
+    of revolution)."""
+    return predicted_gradient_rate(x, normals, 0.5)

@@ -26,6 +26,7 @@ __all__ = [
     "make_transform",
     "invert_transform",
     "transform_points",
+    "rotation_angle",
     "rotation_error_deg",
     "translation_error",
     "random_rotation",
@@ -34,19 +35,18 @@ __all__ = [
 
 
 def hat(w: np.ndarray) -> np.ndarray:
-    """Skew matrix ``[w]×`` with ``[w]× x = w × x``; works on (..., 3) arrays, returns (..., 3, 3)."""
+    """Skew matrix ``[w]×`` with ``[w]× x = w × x``; works on (..., 3) arrays, returns (..., 3, 3)::
+
+        [w]× = [[ 0,   −w_3,  w_2],
+                [ w_3,  0,   −w_1],
+                [−w_2,  w_1,  0  ]]
+    """
     w = np.asarray(w, dtype=float)
-    if w.shape == (3,):  # one vector (every iteration of every method): a literal is 20x faster than stack
-        return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-    z = np.zeros(w.shape[:-1])
-    return np.stack(
-        [
-            np.stack([z, -w[..., 2], w[..., 1]], axis=-1),
-            np.stack([w[..., 2], z, -w[..., 0]], axis=-1),
-            np.stack([-w[..., 1], w[..., 0], z], axis=-1),
-        ],
-        axis=-2,
-    )
+    K = np.zeros(w.shape + (3,))
+    K[..., 0, 1], K[..., 0, 2] = -w[..., 2], w[..., 1]
+    K[..., 1, 0], K[..., 1, 2] = w[..., 2], -w[..., 0]
+    K[..., 2, 0], K[..., 2, 1] = -w[..., 1], w[..., 0]
+    return K
 
 
 def _split(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,13 +158,18 @@ def transform_points(T: np.ndarray, x: np.ndarray) -> np.ndarray:
     return x @ T[:3, :3].T + T[:3, 3]
 
 
+def rotation_angle(T: np.ndarray) -> float:
+    """Rotation angle θ ∈ [0, π] (radians) of a rotation matrix or of the rotation part of a 4x4 transform,
+    θ = atan2(½‖skew part‖, (tr R − 1)/2) (accurate near 0, where arccos is not)."""
+    R = np.asarray(T)[:3, :3]
+    cos = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0), 1.0)
+    sin = 0.5 * math.sqrt((R[2, 1] - R[1, 2]) ** 2 + (R[0, 2] - R[2, 0]) ** 2 + (R[1, 0] - R[0, 1]) ** 2)
+    return math.atan2(sin, cos)
+
+
 def rotation_error_deg(T_a: np.ndarray, T_b: np.ndarray) -> float:
     """Angle in degrees of the relative rotation ``R_aᵀ R_b`` (0 when the rotations agree)."""
-    R = np.asarray(T_a)[:3, :3].T @ np.asarray(T_b)[:3, :3]
-    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    # arccos loses precision near 0: use the skew part for small angles
-    sin = 0.5 * math.sqrt((R[2, 1] - R[1, 2]) ** 2 + (R[0, 2] - R[2, 0]) ** 2 + (R[1, 0] - R[0, 1]) ** 2)
-    return math.degrees(math.atan2(sin, cos))
+    return math.degrees(rotation_angle(np.asarray(T_a)[:3, :3].T @ np.asarray(T_b)[:3, :3]))
 
 
 def translation_error(T_a: np.ndarray, T_b: np.ndarray) -> float:

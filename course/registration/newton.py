@@ -36,11 +36,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import eigh
 
+from .motion import hat
 from .squared_distance import coefficients_from_curvature
 
 __all__ = [
     "ObservableSolve",
     "UnobservableMotionWarning",
+    "plane_rows",
     "point_to_plane_system",
     "sdm_system",
     "newton_system",
@@ -56,28 +58,16 @@ class UnobservableMotionWarning(UserWarning):
     """Some rigid motions do not change the objective (to first order): the target slides along itself."""
 
 
+def plane_rows(x: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Rows h_i = (n_i, x_i × n_i) (m, 6): n_iᵀ v(x_i) = h_iᵀ C for the velocity v(x) = c̄ + c × x (Lecture §2.4)."""
+    return np.hstack([normals, np.cross(x, normals)])
+
+
 def point_to_plane_system(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gauss–Newton system (α_ij = 0, Lecture §2.4): H = Σ h_i h_iᵀ and b = Σ d_i h_i with
     h_i = (n_i, x_i × n_i); the step solves H C = −b."""
-    h = _plane_rows(x, normals)
+    h = plane_rows(x, normals)
     return h.T @ h, h.T @ d
-
-
-def _cross_into(out: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
-    """out[:, :] = a × b for (m, 3) arrays, column by column (faster than np.cross for long arrays)."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    np.subtract(a1 * b2, a2 * b1, out=out[:, 0])
-    np.subtract(a2 * b0, a0 * b2, out=out[:, 1])
-    np.subtract(a0 * b1, a1 * b0, out=out[:, 2])
-
-
-def _plane_rows(x: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Rows h_i = (n_i, x_i × n_i) (m, 6)."""
-    h = np.empty((len(x), 6))
-    h[:, :3] = n
-    _cross_into(h[:, 3:], x, n)
-    return h
 
 
 def sdm_system(
@@ -113,20 +103,18 @@ def sdm_system(
             continue
         # t_ij = (n_ij, x_i × n_ij) on all rows (cheaper than subsetting); where α_ij = 0 the direction
         # may be undefined (NaN/inf at umbilics or from estimation) and must not reach H
-        t = _plane_rows(x, np.where(a[:, None] != 0, directions[:, j], 0.0))
+        t = plane_rows(x, np.where(a[:, None] != 0, directions[:, j], 0.0))
         H = H + (t * a[:, None]).T @ t
     return H, b
 
 
 def second_order_residual_hessian(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Σ_i d_i ∇²q_i, the second-order-motion term of the SDM matrix (see :func:`sdm_system`)."""
-    from .motion import hat
-
     K = np.zeros((6, 6))
     sn = d @ normals
     K[:3, 3:] = 0.5 * hat(sn)
     K[3:, :3] = K[:3, 3:].T
-    xn = (x * d[:, None]).T @ normals  # Σ d_i x_i n_iᵀ (a matmul: 4x faster than the 3-operand einsum)
+    xn = (x * d[:, None]).T @ normals  # Σ d_i x_i n_iᵀ
     K[3:, 3:] = 0.5 * (xn + xn.T) - np.trace(xn) * np.eye(3)
     return K
 
@@ -189,16 +177,19 @@ def _fmt(v: np.ndarray) -> str:
     return "[" + ", ".join(f"{a:.3g}" for a in v) + "]"
 
 
-def describe_unobservable(null_space: np.ndarray, scale: float = 1.0) -> list[str]:
+def describe_unobservable(null_space: np.ndarray, center: np.ndarray | None = None, scale: float = 1.0) -> list[str]:
     """Name the unobservable rigid motions spanned by the twists (c̄, c) in ``null_space`` (6, k):
     pure translations ("translation along ...", "translation in the plane with normal ...") and
     rotations ("rotation about an axis along a [through q]"), q the point of the axis nearest the
-    origin. ``scale`` is a length (the size of the point set) for deciding what is a pure translation."""
+    origin. The twists act on coordinates x̃ = (x − center)/scale in which the point set has a
+    size of about 1 (the working frame of :func:`~course.registration.register`); points and pitches
+    are reported in world coordinates (center + scale · q)."""
     k = null_space.shape[1]
     if k == 0:
         return []
+    center = np.zeros(3) if center is None else np.asarray(center, dtype=float)
     W = null_space / np.linalg.norm(null_space, axis=0, keepdims=True)
-    rot = W[3:, :] * scale
+    rot = W[3:, :]
     _, s, Vt = np.linalg.svd(rot)
     s = np.concatenate([s, np.zeros(k - len(s))])
     n_rot = int(np.sum(s > 1e-6 * max(1.0, s[0] if len(s) else 1.0)))
@@ -226,25 +217,27 @@ def describe_unobservable(null_space: np.ndarray, scale: float = 1.0) -> list[st
                                 for i in range(n_rot)], axis=0)
             q, *_ = np.linalg.lstsq(A, cbar.T.reshape(-1), rcond=None)
             what = "any axis" if n_rot == 3 else f"any axis in the plane with normal {_fmt(np.cross(c[:, 0], c[:, 1]) / np.linalg.norm(np.cross(c[:, 0], c[:, 1])))}"
-            out.append(f"rotation about {what} through {_fmt(q)}")
+            out.append(f"rotation about {what} through {_fmt(center + scale * q)}")
         else:
             cv, cb = c[:, 0], cbar[:, 0]
             axis = cv / np.linalg.norm(cv)
             axis *= np.sign(axis[np.argmax(np.abs(axis))])
-            q = np.cross(cv, cb) / (cv @ cv)
+            q = center + scale * np.cross(cv, cb) / (cv @ cv)  # a point of the axis, in world coordinates
+            q -= (q @ axis) * axis  # the one nearest the origin
             pitch = (cv @ cb) / (cv @ cv)
             text = f"rotation about an axis along {_fmt(axis)}"
             if n_trans < 2:
                 text += f" through {_fmt(q)}"
-            if abs(pitch) > 1e-6 * scale and n_trans == 0:
-                text = f"screw motion (pitch {pitch:.3g}) about an axis along {_fmt(axis)} through {_fmt(q)}"
+            if abs(pitch) > 1e-6 and n_trans == 0:
+                text = f"screw motion (pitch {scale * pitch:.3g}) about an axis along {_fmt(axis)} through {_fmt(q)}"
             out.append(text)
     return out
 
 
-def unobservable_message(null_space: np.ndarray, scale: float, rtol: float) -> str:
-    """One sentence naming the unobservable motions (used in warnings)."""
-    parts = describe_unobservable(null_space, scale)
+def unobservable_message(null_space: np.ndarray, rtol: float, center: np.ndarray | None = None,
+                         scale: float = 1.0) -> str:
+    """One sentence naming the unobservable motions (used in warnings); arguments as :func:`describe_unobservable`."""
+    parts = describe_unobservable(null_space, center, scale)
     verb = "is" if len(parts) == 1 else "are"
     return (f"{' and '.join(parts)} {verb} unobservable for this target (generalised eigenvalues of "
             f"(H, M) below {rtol:g} x the largest); the step is taken in the observable subspace only")

@@ -17,8 +17,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ._validation import as_points
-from .estimation import mesh_vertex_normals
-from .surfaces import Surface
+from .estimation import estimate_curvatures, mesh_vertex_normals
+from .surfaces import Surface, orient_right_handed, tangent_basis
+from .targets import PointCloudTarget
 
 __all__ = [
     "read_ply",
@@ -299,14 +300,10 @@ def sample_mesh(
 def mesh_sample_target(
     vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator, k: int = 20
 ):
-    """A dense :class:`~course.registration.correspondences.PointCloudTarget` of n area-uniform mesh
+    """A dense :class:`~course.registration.targets.PointCloudTarget` of n area-uniform mesh
     samples with interpolated vertex normals and curvatures: the shape tensors Σ_j κ_j e_j e_jᵀ of the
     vertices (local quadric fit, :func:`estimation.mesh_curvatures`) are interpolated barycentrically,
     projected onto the tangent plane of the interpolated normal and eigen-decomposed."""
-    from .correspondences import PointCloudTarget
-    from .estimation import estimate_curvatures
-    from .surfaces import _orient_right_handed, tangent_basis
-
     V = as_points(vertices, "vertices", min_points=3)
     F = np.asarray(faces)
     vn = mesh_vertex_normals(V, F)
@@ -327,4 +324,4 @@ def mesh_sample_target(
     S2 = np.einsum("nai,nij,nbj->nab", Tb, Sn, Tb)
     kappa, q = np.linalg.eigh(0.5 * (S2 + np.swapaxes(S2, 1, 2)))
     dirs = q[:, 0, :, None] * t1[:, None, :] + q[:, 1, :, None] * t2[:, None, :]
-    return PointCloudTarget(pts, nrm, kappa, _orient_right_handed(dirs, nrm))
+    return PointCloudTarget(pts, nrm, kappa, orient_right_handed(dirs, nrm))

@@ -31,6 +31,7 @@ __all__ = [
     "Ellipsoid",
     "HeightField",
     "tangent_basis",
+    "orient_right_handed",
     "height_field_geometry",
 ]
 
@@ -76,7 +77,8 @@ def _principal_from_shape(S2: np.ndarray, t1: np.ndarray, t2: np.ndarray) -> tup
     return kappa, dirs
 
 
-def _orient_right_handed(dirs: np.ndarray, n: np.ndarray) -> np.ndarray:
+def orient_right_handed(dirs: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Principal directions (n, 2, 3) with the second one flipped where (e_1, e_2, n) is left-handed."""
     flip = np.sum(np.cross(dirs[:, 0], dirs[:, 1]) * n, axis=1) < 0
     dirs = dirs.copy()
     dirs[flip, 1] *= -1.0
@@ -103,7 +105,7 @@ def height_field_geometry(hx, hy, hxx, hxy, hyy) -> tuple[np.ndarray, np.ndarray
     rv = np.stack([np.zeros_like(hx), np.ones_like(hx), hy], axis=1)
     dirs = w[:, 0, :, None] * ru[:, None, :] + w[:, 1, :, None] * rv[:, None, :]
     dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
-    return n, kappa, _orient_right_handed(dirs, n)
+    return n, kappa, orient_right_handed(dirs, n)
 
 
 def _implicit_geometry(grad: np.ndarray, hess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -115,7 +117,7 @@ def _implicit_geometry(grad: np.ndarray, hess: np.ndarray) -> tuple[np.ndarray, 
     T = np.stack([t1, t2], axis=1)  # (n, 2, 3)
     S2 = -np.einsum("nai,nij,nbj->nab", T, hess, T) / g[:, None, None]
     kappa, dirs = _principal_from_shape(S2, t1, t2)
-    return n, kappa, _orient_right_handed(dirs, n)
+    return n, kappa, orient_right_handed(dirs, n)
 
 
 class Surface(ABC):

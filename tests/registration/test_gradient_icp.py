@@ -9,6 +9,7 @@ from course.registration.icp import (
     best_rigid_motion, best_rigid_motion_quaternion, best_rigid_motion_svd, icp_gradient_step,
 )
 from course.registration.motion import random_transform, transform_points, twist_exp, twist_log
+from course.registration.problems import central_gradient, twist_objective
 from course.registration.surfaces import Ellipsoid, HeightField
 
 
@@ -27,10 +28,8 @@ def test_M_is_the_metric_of_the_velocity_field():
 def test_gradient_matches_finite_differences_of_true_objective(S):
     rng = np.random.default_rng(1)
     x = S.sample(50, rng) + 0.03 * rng.normal(size=(50, 3))
-    F = lambda C: np.sum(S.squared_distance(transform_points(twist_exp(C), x)))
     g = objective_gradient(x, S.closest_point(x).point)
-    h = 1e-6
-    fd = np.array([(F(h * e) - F(-h * e)) / (2 * h) for e in np.eye(6)])
+    fd = central_gradient(twist_objective(S, x), np.zeros(6), h=1e-6)
     assert np.allclose(g, fd, rtol=1e-6, atol=1e-9)
     D = steepest_descent_direction(motion_matrix(x), g)
     assert g @ D < 0

@@ -11,14 +11,13 @@ from course.registration import (
 )
 from course.registration.convergence import convergence_order, convergence_orders, linear_rate
 from course.registration.icp import predicted_icp_rate
-from course.registration.motion import invert_transform, random_transform, rotation_error_deg, transform_points
+from course.registration.motion import rotation_error_deg, transform_points
+from course.registration.problems import misaligned
 
 
 def _problem(S, n=300, angle=10.0, shift=0.05, seed=0):
-    rng = np.random.default_rng(seed)
-    x = S.sample(n, rng)
-    T = random_transform(rng, angle, shift, center=x.mean(axis=0))
-    return transform_points(invert_transform(T), x), T, x
+    p = misaligned(S, n=n, angle_deg=angle, shift=shift, seed=seed)
+    return p.source, p.transformation, p.points
 
 
 @pytest.mark.parametrize("S", [Ellipsoid((1.0, 0.7, 0.45)), HeightField()], ids=["ellipsoid", "heightfield"])
@@ -63,14 +62,15 @@ def test_gradient_with_line_search_beats_fixed_step():
     S = Ellipsoid((1.0, 0.7, 0.45))
     src, T, _ = _problem(S, n=300, angle=3.0, shift=0.02, seed=2)
     res = {ls: register(src, S, "gradient", line_search=ls, max_iterations=25, tolerance=0.0, true_transformation=T)
-           for ls in ("wolfe", "armijo", "fixed")}
+           for ls in ("wolfe", "armijo", "none")}
     for r in res.values():
         assert np.all(np.diff(r.history.objective) <= 1e-15)  # monotone decrease
     e = {k: r.history.pose_error()[-1] for k, r in res.items()}
-    assert e["wolfe"] < 0.2 * e["fixed"]
+    assert e["wolfe"] < 0.2 * e["none"]
     # fixed step 1/2 of the M-metric gradient is linearised ICP: same rate as ICP
+    assert res["none"].step.step == 0.5 and set(res["none"].history.step_length[1:]) == {0.5}
     ricp = register(src, S, "icp", max_iterations=25, tolerance=0.0, true_transformation=T)
-    assert res["fixed"].history.pose_error()[-1] == pytest.approx(ricp.history.pose_error()[-1], rel=0.1)
+    assert res["none"].history.pose_error()[-1] == pytest.approx(ricp.history.pose_error()[-1], rel=0.1)
 
 
 def test_point_cloud_target_known_transform():
@@ -140,7 +140,7 @@ def test_bad_inputs_raise_clear_errors():
         register(bad, PointCloudTarget(good))
     with pytest.raises(ValueError, match="target points"):
         register(good, np.full((10, 3), np.nan))
-    with pytest.raises(ValueError, match="method must be one of"):
+    with pytest.raises(ValueError, match="method must be a Step object or one of"):
         register(good, S, method="newton-raphson")
     with pytest.raises(ValueError, match="4x4"):
         register(good, S, init=np.eye(3))
@@ -148,9 +148,9 @@ def test_bad_inputs_raise_clear_errors():
         register(good, S, init=np.diag([1.0, 1.0, -1.0, 1.0]))
     with pytest.raises(ValueError, match="collinear"):
         register(np.outer(np.arange(5.0), [1.0, 2.0, 3.0]), S)
-    with pytest.raises(ValueError, match="max_distance must be positive"):
+    with pytest.raises(ValueError, match="max_distance must be a positive number"):
         register(good, S, max_distance=0.0)
-    with pytest.raises(ValueError, match="line_search"):
+    with pytest.raises(ValueError, match="line_search must be one of 'none', 'armijo', 'wolfe'; got 'exact'"):
         register(good, S, method="gradient", line_search="exact")
 
 
@@ -167,10 +167,13 @@ def test_result_fields_and_stopping():
     S = Ellipsoid((1.0, 0.7, 0.45))
     src, T, _ = _problem(S, seed=7)
     r = register(src, S, "sdm", true_transformation=T)
-    assert r.converged and "converged" in r.stopping_reason
-    assert r.n_iterations == len(r.history.objective) - 1 < 15
+    assert r.success and "converged" in r.message
+    assert r.nit == len(r.history.objective) - 1 < 15
+    assert r.nfev == sum(r.history.nfev) == r.nit + 1  # one correspondence search per iterate, no line search
     assert r.transformation.shape == (4, 4) and np.allclose(r.translation, r.transformation[:3, 3])
+    assert np.array_equal(r.history.transformation[-1], r.transformation) and len(r.history.transformation) == r.nit + 1
+    assert np.array_equal(r.history.transformation[0], np.eye(4))
     assert r.history.rotation_error_deg[0] == pytest.approx(10.0)
     r0 = register(src, S, "icp", max_iterations=3)
-    assert not r0.converged and r0.stopping_reason == "maximum number of iterations reached" and r0.nit == 3
+    assert not r0.success and r0.message == "maximum number of iterations reached" and r0.nit == 3
     assert convergence_order([1e-1, 1e-2, 1e-4, 1e-8]) == pytest.approx(2.0)

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from course.registration import Ellipsoid, HeightField, Sphere, register
-from course.registration.motion import invert_transform, random_transform, transform_points, twist_exp
 from course.registration.gradient import motion_matrix
 from course.registration.newton import (newton_system, point_to_plane_system, sdm_system, second_order_residual_hessian,
                                        solve_observable)
+from course.registration.problems import central_gradient, central_hessian, misaligned, twist_objective
 from course.registration.squared_distance import coefficients_from_curvature, squared_distance_quadric
 
 SURFACES = {
@@ -29,35 +29,20 @@ SURFACES = {
     "ellipsoid": Ellipsoid((1.0, 0.7, 0.45)),
     "heightfield": HeightField(),
 }
-E6 = np.eye(6)
 
 
 def _points(S, n=120, angle=10.0, seed=3):
     """Points a 10-degree motion away from their place on S: both signs of d_i occur."""
-    rng = np.random.default_rng(seed)
-    y = S.sample(n, rng)
-    T = random_transform(rng, angle, 0.05, center=y.mean(axis=0))
-    return transform_points(invert_transform(T), y)
-
-
-def _F(S, x, C):
-    """True objective F(C) = Σ d²(exp(C) x_i, Φ)."""
-    d = S.signed_distance(transform_points(twist_exp(C), x))
-    return float(d @ d)
+    return misaligned(S, n=n, angle_deg=angle, shift=0.05, seed=seed).source
 
 
 def _fd_gradient(f, h=1e-5):
-    return np.array([(f(h * E6[a]) - f(-h * E6[a])) / (2 * h) for a in range(6)])
+    return central_gradient(f, np.zeros(6), h)
 
 
 def _fd_hessian(f, h=1e-3):
-    """Central differences: (f(h(ea+eb)) − f(h(ea−eb)) − f(h(−ea+eb)) + f(−h(ea+eb)))/(4h²), error O(h²)."""
-    H = np.empty((6, 6))
-    for a in range(6):
-        for b in range(a, 6):
-            p, m = E6[a] + E6[b], E6[a] - E6[b]
-            H[a, b] = H[b, a] = (f(h * p) - f(h * m) - f(-h * m) + f(-h * p)) / (4 * h * h)
-    return H
+    """Central differences (f(h(ea+eb)) − f(h(ea−eb)) − f(h(−ea+eb)) + f(−h(ea+eb)))/(4h²), error O(h²)."""
+    return central_hessian(f, np.zeros(6), h)
 
 
 @pytest.fixture(scope="module", params=list(SURFACES))
@@ -65,14 +50,14 @@ def case(request):
     S = SURFACES[request.param]
     x = _points(S)
     fp = S.closest_point(x)
-    H_fd = _fd_hessian(lambda C: _F(S, x, C))
+    H_fd = _fd_hessian(twist_objective(S, x))
     return request.param, S, x, fp, H_fd
 
 
 def test_model_gradient_is_the_true_gradient(case):
     _, S, x, fp, _ = case
     _, b = sdm_system(x, fp.normal, fp.distance, fp.curvatures, fp.directions)
-    g = _fd_gradient(lambda C: _F(S, x, C))
+    g = _fd_gradient(twist_objective(S, x))
     assert np.abs(2 * b - g).max() < 1e-6 * np.abs(g).max()
 
 
@@ -162,13 +147,7 @@ def test_alpha_signs_directions_and_foot_point(name):
         fp = S.closest_point(p[None])
         assert np.sign(fp.distance[0]) == np.sign(off)
         Q = squared_distance_quadric(fp.normal, fp.directions, fp.curvatures, fp.distance, clamp=False)[0]
-        H = np.empty((3, 3))
-        I3 = np.eye(3)
-        f = lambda q: S.squared_distance(q[None])[0]
-        for a in range(3):
-            for b in range(3):
-                H[a, b] = (f(p + h * (I3[a] + I3[b])) - f(p + h * (I3[a] - I3[b]))
-                           - f(p - h * (I3[a] - I3[b])) + f(p - h * (I3[a] + I3[b]))) / (4 * h * h)
+        H = central_hessian(lambda q: S.squared_distance(q[None])[0], p, h)
         assert np.abs(H - 2 * Q).max() < 1e-5, (name, off, H, 2 * Q)
     if name == "sphere":  # closed form: α = d/(d + r), in (0, 1) outside, negative inside
         a = coefficients_from_curvature(np.array([0.2, -0.2]), np.full((2, 2), -1.0), clamp=False)
@@ -176,11 +155,8 @@ def test_alpha_signs_directions_and_foot_point(name):
 
 
 def _noisy_problem(S, sigma, seed=0, n=300):
-    rng = np.random.default_rng(seed)
-    y = S.sample(n, rng)
-    y = y + sigma * rng.normal(size=n)[:, None] * S.closest_point(y).normal
-    T = random_transform(rng, 10.0, 0.05, center=y.mean(axis=0))
-    return transform_points(invert_transform(T), y), T
+    p = misaligned(S, n=n, angle_deg=10.0, shift=0.05, seed=seed, noise=sigma)
+    return p.source, p.transformation
 
 
 def test_newton_is_quadratic_on_a_nonzero_residual_problem_and_sdm_linear():
@@ -203,17 +179,19 @@ def test_newton_is_quadratic_on_a_nonzero_residual_problem_and_sdm_linear():
         assert es[-1] > 1e3 * e[-1]
 
 
-@pytest.mark.parametrize("step_control", ["armijo", "wolfe"])
-def test_line_search_on_the_true_objective_keeps_the_answer(step_control):
+@pytest.mark.parametrize("line_search", ["armijo", "wolfe"])
+def test_line_search_on_the_true_objective_keeps_the_answer(line_search):
     S = SURFACES["heightfield"]
     src, T = _noisy_problem(S, 0.0, seed=2, n=200)
     for method in ("gauss-newton", "sdm", "newton"):
         r = register(src, S, method, max_iterations=8, tolerance=0.0, true_transformation=T,
-                     step_control=step_control)
+                     line_search=line_search)
         assert r.history.rotation_error_deg[-1] < 1e-9
         assert np.all(np.diff(r.history.objective)[:4] <= 1e-15)  # monotone decrease of Σ d²
-    with pytest.raises(ValueError, match="step_control"):
-        register(src, S, "sdm", step_control="exact")
+    with pytest.raises(ValueError, match="line_search must be one of"):
+        register(src, S, "sdm", line_search="exact")
+    with pytest.raises(ValueError, match="needs motion='exp'"):
+        register(src, S, "sdm", line_search=line_search, motion="first")
 
 
 def test_undefined_directions_where_alpha_is_zero_do_not_reach_the_matrix():

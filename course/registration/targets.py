@@ -1,0 +1,335 @@
+"""Registration targets behind one interface (Lecture §2.2–2.4): closest-point correspondences — foot
+points y_i, normals n_i, signed distances d_i = n_iᵀ(x_i − y_i) and curvature data — of the moved
+source points x_i, from an analytic surface (:class:`SurfaceTarget`, exact normal foot points) or a
+point cloud (:class:`PointCloudTarget`, the nearest target point, through a KD-tree built once).
+
+Both answer in a :class:`Frame`: :func:`~course.registration.register` centres the problem on the
+source and scales it to the source's size, so that the 6x6 systems it solves do not depend on where
+the scans lie or on their units (a unit object 1e9 away from the origin, or 1e-9 across, registers
+like one of size 1 at the origin); a target maps the frame's points to its own coordinates and its
+answers back.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._validation import as_array, as_count, as_points, point_spread
+from .estimation import estimate_curvatures, estimate_normals
+from .surfaces import Surface
+
+__all__ = ["Frame", "Correspondences", "NearestState", "Target", "SurfaceTarget", "PointCloudTarget", "as_target",
+           "find_correspondences", "NEEDS"]
+
+NEEDS = ("points", "normals", "curvatures")
+
+
+@dataclass(frozen=True)
+class Frame:
+    """Working coordinates x̃ = (x − center) / scale: registration runs centred on the source and in
+    units of its size (:func:`Frame.of`). Normals and directions do not change; distances scale by
+    1/scale and curvatures by scale."""
+
+    center: np.ndarray
+    scale: float
+
+    @classmethod
+    def of(cls, points: np.ndarray, name: str = "source points") -> "Frame":
+        """The frame centred on the points' centroid with unit RMS radius; a ``ValueError`` when the
+        points coincide or are collinear (:func:`~course.registration._validation.point_spread`)."""
+        return cls(*point_spread(points, name))
+
+    @property
+    def is_identity(self) -> bool:
+        return self.scale == 1.0 and not self.center.any()
+
+    def to_local(self, x: np.ndarray) -> np.ndarray:
+        return x if self.is_identity else (x - self.center) / self.scale
+
+    def to_world(self, x: np.ndarray) -> np.ndarray:
+        return x if self.is_identity else self.center + self.scale * x
+
+    def pose_to_world(self, T: np.ndarray) -> np.ndarray:
+        """The world transform of a frame transform T: x ↦ center + scale · T((x − center)/scale)."""
+        W = T.copy()
+        W[:3, 3] = self.center + self.scale * T[:3, 3] - T[:3, :3] @ self.center
+        return W
+
+    def pose_to_local(self, T: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`pose_to_world`."""
+        L = T.copy()
+        L[:3, 3] = (T[:3, 3] + T[:3, :3] @ self.center - self.center) / self.scale
+        return L
+
+
+IDENTITY = Frame(np.zeros(3), 1.0)
+
+
+@dataclass(frozen=True)
+class Correspondences:
+    """Matched pairs for the source points with a correspondence within the maximum distance, in the
+    frame the target was asked in.
+
+    ``index`` (m,) indices into the source; ``x`` (m, 3) source points; ``foot`` y (m, 3);
+    ``normal`` n (m, 3) or None; ``distance`` d = nᵀ(x − y) (m,) or None; ``curvatures`` κ (m, 2)
+    and ``directions`` (m, 2, 3) or None; ``n_source`` the number of source points; ``state`` what the
+    target can reuse at the next query of the same source points (:meth:`PointCloudTarget.nearest`).
+    """
+
+    index: np.ndarray
+    x: np.ndarray
+    foot: np.ndarray
+    normal: np.ndarray | None
+    distance: np.ndarray | None
+    curvatures: np.ndarray | None
+    directions: np.ndarray | None
+    n_source: int
+    state: "NearestState | None" = None
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    @property
+    def residual(self) -> np.ndarray:
+        """f_i = x_i − y_i (m, 3)."""
+        return self.x - self.foot
+
+    @property
+    def fitness(self) -> float:
+        """Fraction of source points that have a correspondence (as Open3D's ``fitness``)."""
+        return len(self.index) / self.n_source if self.n_source else 0.0
+
+    @property
+    def inlier_rmse(self) -> float:
+        """√(mean ‖x_i − y_i‖²) over the correspondences (point-to-point, as Open3D's ``inlier_rmse``)."""
+        if len(self.index) == 0:
+            return 0.0
+        f = self.residual
+        return float(np.sqrt(np.einsum("ij,ij->", f, f) / len(f)))
+
+
+class Target(ABC):
+    """What registration asks of a target. Every method takes points ``x`` (n, 3) in ``frame``
+    coordinates and answers in them."""
+
+    @abstractmethod
+    def correspondences(self, x: np.ndarray, max_distance: float = np.inf, need: str = "normals",
+                        state: "NearestState | None" = None, frame: Frame = IDENTITY) -> Correspondences:
+        """Closest points y_i of the x_i, keeping the pairs with ‖x_i − y_i‖ ≤ ``max_distance``.
+
+        ``need``: "points" (foot points only), "normals" (also n_i and d_i = n_iᵀ(x_i − y_i)) or
+        "curvatures" (also κ_ij and the principal directions n_ij). ``state``: the ``state`` of the
+        previous answer for the same source points (a hint that saves work; never changes the answer)."""
+
+    @abstractmethod
+    def nearest_distance(self, x: np.ndarray, frame: Frame = IDENTITY) -> np.ndarray:
+        """Distance of each x_i to the target (frame units)."""
+
+    @abstractmethod
+    def normals_near(self, x: np.ndarray, frame: Frame = IDENTITY) -> np.ndarray | None:
+        """Unit normals of the target at the closest points of the x_i, or None when the target has none
+        at hand (a point cloud whose normals were neither given nor estimated yet)."""
+
+
+def _check_need(need: str) -> None:
+    if need not in NEEDS:
+        raise ValueError(f"need must be 'points', 'normals' or 'curvatures', got {need!r}")
+
+
+class SurfaceTarget(Target):
+    """An analytic :class:`~course.registration.surfaces.Surface` as a target: exact normal foot points,
+    normals, signed distances and principal curvatures."""
+
+    def __init__(self, surface: Surface):
+        if not isinstance(surface, Surface):
+            raise ValueError(f"surface must be a Surface, got {type(surface).__name__}")
+        self.surface = surface
+
+    def correspondences(self, x, max_distance=np.inf, need="normals", state=None, frame=IDENTITY):
+        _check_need(need)
+        fp = self.surface.closest_point(frame.to_world(x))
+        n = len(x)
+        distance = fp.distance / frame.scale
+        keep = np.flatnonzero(np.abs(distance) <= max_distance) if np.isfinite(max_distance) else np.arange(n)
+        sl = (lambda a: a[keep]) if len(keep) < n else (lambda a: a)
+        return Correspondences(keep, sl(x), sl(frame.to_local(fp.point)), sl(fp.normal), sl(distance),
+                               sl(fp.curvatures * frame.scale), sl(fp.directions), n)
+
+    def nearest_distance(self, x, frame=IDENTITY):
+        return np.abs(self.surface.signed_distance(frame.to_world(x))) / frame.scale
+
+    def normals_near(self, x, frame=IDENTITY):
+        return self.surface.closest_point(frame.to_world(x)).normal
+
+
+@dataclass(frozen=True)
+class NearestState:
+    """Cached nearest-neighbour data of the source points (see :meth:`PointCloudTarget.nearest`)."""
+
+    reference: np.ndarray
+    index: np.ndarray
+    margin: np.ndarray
+
+
+def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
+    length = np.linalg.norm(a, axis=-1)
+    bad = ~(length > 1e-12 * max(1.0, float(length.max(initial=0.0))))
+    if bad.any():
+        rows = np.flatnonzero(bad.reshape(len(a), -1).any(axis=1))
+        raise ValueError(f"{name}: {int(bad.sum())} vectors have (nearly) zero length (first at row {int(rows[0])}); "
+                         "unit vectors are needed")
+    return a / length[..., None]
+
+
+class PointCloudTarget(Target):
+    """A target point cloud (m, 3) with optional normals (m, 3) and curvature data κ (m, 2),
+    directions (m, 2, 3), validated here once; the KD-tree is built here once. Missing normals and
+    curvatures are estimated on first use (:mod:`course.registration.estimation`, ``k`` neighbours).
+    ``cache_neighbours=False`` turns off the nearest-neighbour margins of :meth:`nearest` (every query
+    goes to the KD-tree)."""
+
+    def __init__(
+        self,
+        points: np.ndarray,
+        normals: np.ndarray | None = None,
+        curvatures: np.ndarray | None = None,
+        directions: np.ndarray | None = None,
+        k: int = 16,
+        cache_neighbours: bool = True,
+    ):
+        self.points = as_points(points, "target points", min_points=3)
+        point_spread(self.points, "target points")
+        m = len(self.points)
+        if normals is not None:
+            normals = as_points(normals, "target normals")
+            if len(normals) != m:
+                raise ValueError(f"target normals must have shape ({m}, 3), got {normals.shape}")
+            normals = _unit_rows(normals, "target normals")
+        if (curvatures is None) != (directions is None):
+            raise ValueError("give both curvatures (m, 2) and directions (m, 2, 3), or neither")
+        if curvatures is not None:
+            curvatures = as_array(curvatures, "target curvatures")
+            directions = as_array(directions, "target directions")
+            if curvatures.shape != (m, 2) or directions.shape != (m, 2, 3):
+                raise ValueError(f"curvatures must have shape ({m}, 2) and directions ({m}, 2, 3), got "
+                                 f"{curvatures.shape} and {directions.shape}")
+            for a, what in ((curvatures, "target curvatures"), (directions, "target directions")):
+                if not np.isfinite(a).all():
+                    rows = np.flatnonzero(~np.isfinite(a.reshape(m, -1)).all(axis=1))
+                    raise ValueError(f"{what} contain NaN or inf in {rows.size} rows (first row {int(rows[0])})")
+            directions = _unit_rows(directions, "target directions")
+        self._normals, self._curvatures, self._directions = normals, curvatures, directions
+        self.k = as_count(k, "k", minimum=3)
+        self.cache_neighbours = bool(cache_neighbours)
+        # Sliding-midpoint splits without shrinking nodes to the data: measured 2.2x faster than
+        # scipy's default (balanced, compact) for the first queries of a 10-degree start, when source
+        # points lie far from the target compared with its spacing (32k queries, 200k target: 94 vs
+        # 211 ms), and 1.9x faster to build; queries near convergence are about as fast.
+        self._tree = cKDTree(self.points, leafsize=32, balanced_tree=False, compact_nodes=False)
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def normals(self) -> np.ndarray:
+        """Unit normals (m, 3): as given, or estimated by local PCA on first use."""
+        if self._normals is None:
+            self._normals = estimate_normals(self.points, k=self.k, tree=self._tree)
+        return self._normals
+
+    def curvature_data(self) -> tuple[np.ndarray, np.ndarray]:
+        """(κ (m, 2), directions (m, 2, 3)): as given, or estimated by local quadrics on first use."""
+        if self._curvatures is None:
+            est = estimate_curvatures(self.points, self.normals, k=max(self.k, 20), tree=self._tree)
+            self._curvatures, self._directions = est.curvatures, est.directions
+        return self._curvatures, self._directions
+
+    def nearest(self, x: np.ndarray, state: NearestState | None = None,
+                max_distance: float = np.inf) -> tuple[np.ndarray, np.ndarray, NearestState | None]:
+        """Exact nearest target point of each x_i (world coordinates) within ``max_distance``:
+        (distances, indices, state for the next call); distance inf and index m where there is none.
+
+        A KD-tree query (k = 2) at reference positions x⁰_i gives the nearest distance d1 and the
+        second-nearest d2 (or, where no second point lies within ``max_distance``, that bound). While a
+        point stays within the margin ‖x_i − x⁰_i‖ < (d2 − d1)/2 its nearest target point cannot
+        change (every other target point is then at least d2 − δ > d1 + δ away), so only the points
+        that left their margin are queried again. Registration moves points less and less, so late
+        iterations query few points."""
+        if not self.cache_neighbours:
+            d, j = self._tree.query(x, k=1, distance_upper_bound=max_distance, workers=-1)
+            return d, j, None
+        if state is None or len(state.reference) != len(x):
+            d, j = self._tree.query(x, k=2, distance_upper_bound=max_distance, workers=-1)
+            return d[:, 0], j[:, 0], NearestState(x.copy(), j[:, 0].copy(), _margin(d, max_distance))
+        moved = x - state.reference
+        stay = np.einsum("ij,ij->i", moved, moved) < (state.margin * (1 - 1e-9)) ** 2
+        idx, ref, margin = state.index, state.reference, state.margin
+        if not stay.all():
+            rest = np.flatnonzero(~stay)
+            d, j = self._tree.query(x[rest], k=2, distance_upper_bound=max_distance, workers=-1)
+            idx, ref, margin = idx.copy(), ref.copy(), margin.copy()
+            idx[rest], ref[rest], margin[rest] = j[:, 0], x[rest], _margin(d, max_distance)
+        found = idx < len(self.points)
+        diff = x - self.points[np.where(found, idx, 0)]
+        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        found &= dist <= max_distance  # a cached neighbour may lie beyond this call's bound
+        return np.where(found, dist, np.inf), np.where(found, idx, len(self.points)), NearestState(ref, idx, margin)
+
+    def correspondences(self, x, max_distance=np.inf, need="normals", state=None, frame=IDENTITY):
+        _check_need(need)
+        n = len(x)
+        dist, j, new_state = self.nearest(frame.to_world(x), state, max_distance * frame.scale)
+        if np.isfinite(max_distance) and not (inside := dist <= max_distance * frame.scale).all():
+            keep = np.flatnonzero(inside)
+            j, xs = j[keep], x[keep]
+        else:
+            keep, xs = np.arange(n), x
+        foot = frame.to_local(self.points[j])
+        normal = distance = kappa = dirs = None
+        if need != "points":
+            normal = self.normals[j]
+            f = xs - foot
+            distance = np.einsum("ij,ij->i", f, normal)
+        if need == "curvatures":
+            K, D = self.curvature_data()
+            kappa, dirs = K[j] * frame.scale, D[j]
+        return Correspondences(keep, xs, foot, normal, distance, kappa, dirs, n, new_state)
+
+    def nearest_distance(self, x, frame=IDENTITY):
+        return self._tree.query(frame.to_world(x), k=1, workers=-1)[0] / frame.scale
+
+    def normals_near(self, x, frame=IDENTITY):
+        if self._normals is None:
+            return None
+        return self._normals[self._tree.query(frame.to_world(x), k=1, workers=-1)[1]]
+
+
+def _margin(d: np.ndarray, max_distance: float) -> np.ndarray:
+    """Half the gap between the nearest and the second-nearest distance (d (n, 2) from a k = 2 query);
+    where no second point lies within ``max_distance``, the bound stands in for it; 0 (query again)
+    where no point does."""
+    second = np.where(np.isfinite(d[:, 1]), d[:, 1], max_distance)
+    return np.where(np.isfinite(d[:, 0]), 0.5 * (second - d[:, 0]), 0.0)
+
+
+def as_target(target: object) -> Target:
+    """Accept a :class:`Target`, a :class:`~course.registration.surfaces.Surface` or an (m, 3) array of points."""
+    if isinstance(target, Target):
+        return target
+    if isinstance(target, Surface):
+        return SurfaceTarget(target)
+    if isinstance(target, tuple):
+        raise ValueError("target must be a Surface, a PointCloudTarget or an (m, 3) array; for a mesh "
+                         "(vertices, faces) use scans.mesh_sample_target(vertices, faces, n, rng)")
+    return PointCloudTarget(target)
+
+
+def find_correspondences(target: object, x: np.ndarray, max_distance: float = np.inf, need: str = "normals",
+                         state: NearestState | None = None) -> Correspondences:
+    """Closest points of the points x (n, 3) on ``target`` (anything :func:`as_target` accepts) within
+    ``max_distance``: :meth:`Target.correspondences` in world coordinates."""
+    return as_target(target).correspondences(as_points(x, "x"), max_distance, need, state)

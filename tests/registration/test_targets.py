@@ -1,0 +1,78 @@
+"""Targets: cached nearest-neighbour margins stay exact; max-distance rejection; surfaces and clouds
+answer alike, in any frame."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from course.registration import PointCloudTarget, Sphere, SurfaceTarget, find_correspondences
+from course.registration.targets import Frame
+
+
+def test_cached_nearest_neighbours_are_exact():
+    rng = np.random.default_rng(0)
+    target = PointCloudTarget(rng.random((20000, 3)))
+    ref = cKDTree(target.points)
+    x = rng.random((5000, 3))
+    _, _, state = target.nearest(x)
+    for step in (1e-5, 1e-4, 1e-3, 1e-2, 1e-1):
+        x = x + step * rng.normal(size=x.shape)
+        d, j, state = target.nearest(x, state)
+        d_ref, j_ref = ref.query(x)
+        assert np.array_equal(j, j_ref)
+        assert np.allclose(d, d_ref, atol=1e-15)
+
+
+def test_max_distance_and_normals():
+    rng = np.random.default_rng(1)
+    S = Sphere(1.0)
+    pts = S.sample(5000, rng)
+    target = PointCloudTarget(pts, pts)
+    x = np.vstack([S.sample(50, rng) * 1.01, [[3.0, 0.0, 0.0]]])
+    c = find_correspondences(target, x, max_distance=0.5)
+    assert len(c.index) == 50 and 50 not in c.index
+    assert c.fitness == pytest.approx(50 / 51)
+    assert np.allclose(c.distance, np.sum((c.x - c.foot) * c.normal, axis=1))
+    cs = find_correspondences(S, x, max_distance=0.5, need="curvatures")
+    assert np.allclose(cs.distance, 0.01, atol=1e-12) and np.allclose(cs.curvatures, -1.0)
+    with pytest.raises(ValueError, match="need must be"):
+        find_correspondences(S, x, need="everything")
+    with pytest.raises(ValueError, match=r"target normals must have shape \(5000, 3\)"):
+        PointCloudTarget(pts, pts[:10])
+
+
+def test_cached_nearest_neighbours_with_a_distance_bound_are_exact():
+    rng = np.random.default_rng(2)
+    target = PointCloudTarget(rng.random((20000, 3)))
+    ref = cKDTree(target.points)
+    x = rng.random((5000, 3)) * 1.2 - 0.1  # some points outside the cloud, beyond the bound
+    _, _, state = target.nearest(x, max_distance=0.02)
+    for step, bound in ((1e-4, 0.02), (1e-3, np.inf), (1e-3, 0.01), (1e-2, 0.02)):
+        x = x + step * rng.normal(size=x.shape)
+        d, j, state = target.nearest(x, state, max_distance=bound)
+        d_ref, j_ref = ref.query(x, distance_upper_bound=bound)
+        found = np.isfinite(d_ref)
+        assert np.array_equal(np.isfinite(d), found)
+        assert np.array_equal(j[found], j_ref[found]) and np.allclose(d[found], d_ref[found], atol=1e-15)
+
+
+def test_surface_and_cloud_targets_answer_in_a_frame():
+    """The same correspondences, in world coordinates or in a centred and scaled frame."""
+    rng = np.random.default_rng(3)
+    S = Sphere(0.7, center=(5.0, -2.0, 1.0))
+    pts = S.sample(4000, rng)
+    fp = S.closest_point(pts)
+    frame = Frame(np.array([4.0, -1.0, 0.5]), 0.25)
+    x = S.sample(200, rng) * 1.0 + 0.01 * rng.normal(size=(200, 3))
+    for target in (SurfaceTarget(S), PointCloudTarget(pts, fp.normal, fp.curvatures, fp.directions)):
+        world = target.correspondences(x, 0.5, "curvatures")
+        local = target.correspondences(frame.to_local(x), 0.5 / frame.scale, "curvatures", frame=frame)
+        assert np.array_equal(world.index, local.index)
+        assert np.allclose(frame.to_world(local.foot), world.foot, atol=1e-12)
+        assert np.allclose(local.distance * frame.scale, world.distance, atol=1e-12)
+        assert np.allclose(local.curvatures / frame.scale, world.curvatures)
+        assert np.allclose(local.normal, world.normal)
+        assert np.allclose(target.nearest_distance(frame.to_local(x), frame) * frame.scale,
+                           target.nearest_distance(x), atol=1e-12)
+        assert np.allclose(target.normals_near(frame.to_local(x), frame), world.normal)
+    assert PointCloudTarget(pts).normals_near(x) is None  # no normals at hand: none estimated for this
