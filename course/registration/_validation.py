@@ -130,7 +130,7 @@ def point_spread(points: np.ndarray, name: str) -> tuple[np.ndarray, float]:
     across = float(lam[0] + lam[1])
     if not across >= SPREAD_TOLERANCE:
         raise ValueError(
-            f"{name} are {'collinear' if across < 1e-24 else 'nearly collinear'}: their spread across the best-fit "
+            f"{name} are {'collinear' if across < 1e-14 else 'nearly collinear'}: their spread across the best-fit "
             f"line is {np.sqrt(max(across, 0.0)):.2g} of their size (at least {np.sqrt(SPREAD_TOLERANCE):g} is "
             "needed), so the rotation about that line is not determined")
     return center, scale

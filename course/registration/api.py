@@ -123,7 +123,9 @@ def register(
         At most this many steps.
     tolerance : float
         Stop (``success=True``) when a step's norm, rotation angle (rad) + translation / size of the
-        source, is at most this.
+        source, is at most this, or at most the round-off level of the coordinates, eps·max‖p_i‖ /
+        size (what points far from the origin can resolve: 2e-7 for a unit object 1e9 away).
+        ``tolerance=0`` runs all ``max_iterations`` steps (unless a step is exactly zero).
     max_distance : float
         Pairs farther apart than this are not correspondences (``np.inf``: no limit).
     true_transformation : (4, 4) array, optional
@@ -175,6 +177,7 @@ def register(
     x0 = transform_points(T0, p)
     frame = Frame.of(x0)                 # raises for coincident or collinear sources
     local, dmax = frame.to_local(x0), max_distance / frame.scale
+    roundoff = np.finfo(float).eps * float(np.abs(x0).max()) / frame.scale  # finest step the coordinates resolve
     T, state, last, step_norm = np.eye(4), None, StepResult(np.eye(4), np.nan, 0), np.nan
     success, message, unobservable = False, "maximum number of iterations reached", []
     hist, t0 = RegistrationHistory(), time.perf_counter()
@@ -214,6 +217,10 @@ def register(
         step_norm = rotation_angle(last.transformation) + float(np.linalg.norm(last.transformation[:3, 3]))
         if step_norm <= tolerance:
             success, message = True, f"converged: step norm {step_norm:.3g} <= tolerance {tolerance:g}"
+        elif tolerance > 0 and step_norm <= roundoff:
+            success, message = True, (f"converged to round-off: step norm {step_norm:.3g} <= {roundoff:.2g}, the "
+                                      f"precision of the coordinates (eps x max|p| / size of the source; tolerance "
+                                      f"{tolerance:g} is finer than they resolve)")
     return RegistrationResult(
         transformation=hist.transformation[-1], fitness=hist.fitness[-1], inlier_rmse=hist.inlier_rmse[-1],
         success=success, message=message, nit=len(hist.objective) - 1, nfev=int(sum(hist.nfev)),

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._validation import as_points
+from ._validation import as_count, as_points, as_vector
 from .surfaces import height_field_geometry, tangent_basis
 
 __all__ = [
@@ -38,8 +38,7 @@ class CurvatureEstimate:
 
 
 def _check_k(k: int, n: int, minimum: int) -> int:
-    if int(k) != k or k < minimum:
-        raise ValueError(f"k must be an integer ≥ {minimum}, got {k!r}")
+    k = as_count(k, "k", minimum)
     if n < k:
         raise ValueError(f"need at least k = {k} points for the neighbourhoods, got {n}")
     return int(k)
@@ -63,7 +62,7 @@ def estimate_normals(
     cov = np.einsum("nki,nkj->nij", nb, nb)
     _, vec = np.linalg.eigh(cov)
     n = vec[:, :, 0]
-    ref = (np.asarray(viewpoint, dtype=float) - x) if viewpoint is not None else (x - x.mean(axis=0))
+    ref = (as_vector(viewpoint, 3, "viewpoint") - x) if viewpoint is not None else (x - x.mean(axis=0))
     n *= np.where(np.sum(n * ref, axis=1) < 0, -1.0, 1.0)[:, None]
     return n
 
@@ -90,7 +89,10 @@ def estimate_curvatures(
     nrm = as_points(normals, "normals")
     if nrm.shape != x.shape:
         raise ValueError(f"normals must have shape {x.shape}, got {nrm.shape}")
-    nrm = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+    length = np.linalg.norm(nrm, axis=1, keepdims=True)
+    if not np.all(length > 0):
+        raise ValueError(f"normals: {int(np.sum(~(length > 0)))} rows have zero length; unit normals are needed")
+    nrm = nrm / length
     _, idx = tree.query(x, k=k, workers=-1)
     off = x[idx] - x[:, None, :]  # (n, k, 3)
     t1, t2 = tangent_basis(nrm)

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.linalg import eigh
 from scipy.spatial.transform import Rotation
 
-from ._validation import as_points
+from ._validation import as_array, as_points
 from .gradient import motion_matrix, objective_gradient, steepest_descent_direction
 from .newton import plane_rows
 
@@ -33,8 +33,8 @@ def _prepare(x, y, weights):
     y = as_points(y, "y", min_points=3)
     if x.shape != y.shape:
         raise ValueError(f"x and y must have the same shape (n, 3), got {x.shape} and {y.shape}")
-    w = np.ones(len(x)) if weights is None else np.asarray(weights, dtype=float)
-    if w.shape != (len(x),) or np.any(w < 0) or not np.all(np.isfinite(w)) or w.sum() <= 0:
+    w = np.ones(len(x)) if weights is None else as_array(weights, "weights")
+    if w.shape != (len(x),) or not np.all(w >= 0) or not np.all(np.isfinite(w)) or not w.sum() > 0:
         raise ValueError(f"weights must be {len(x)} non-negative finite numbers with a positive sum")
     w = w / w.sum()
     mx, my = w @ x, w @ y

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ._validation import as_points
+from ._validation import as_count, as_points, as_real, as_vector
 from .estimation import estimate_curvatures, mesh_vertex_normals
 from .surfaces import Surface, orient_right_handed, tangent_basis
 from .targets import PointCloudTarget
@@ -137,7 +137,9 @@ def look_at_camera(
 ) -> Camera:
     """Camera at ``position`` looking at ``target``; pinhole with horizontal field of view
     ``fov_deg``, or orthographic covering ``extent`` world units horizontally."""
-    position, target, up = (np.asarray(a, dtype=float) for a in (position, target, up))
+    position, target, up = (as_vector(a, 3, name) for a, name in ((position, "position"), (target, "target"), (up, "up")))
+    width, height = as_count(width, "width", 1), as_count(height, "height", 1)
+    fov_deg = as_real(fov_deg, "fov_deg", positive=True, below=180.0)
     fwd = target - position
     if np.linalg.norm(fwd) == 0:
         raise ValueError("camera position and target coincide")
@@ -218,8 +220,7 @@ def depth_scan(
     ``camera``: the first hit along each pixel ray, plus N(0, noise²) along the ray (``rng`` required
     when noise > 0). Mesh normals interpolate the vertex normals (:func:`mesh_vertex_normals`)
     with the barycentric coordinates of the hit; surface normals are exact at the noise-free hit."""
-    if noise < 0:
-        raise ValueError(f"noise must be non-negative, got {noise}")
+    noise = as_real(noise, "noise", nonnegative=True)
     if noise > 0 and rng is None:
         raise ValueError("noise > 0 needs an explicit numpy Generator rng")
     if isinstance(shape, Surface):

@@ -20,7 +20,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import minimize
 
-from ._validation import as_points
+from ._validation import as_count, as_points, as_real, as_vector
 
 __all__ = [
     "FootPoint",
@@ -144,10 +144,17 @@ class Surface(ABC):
         return self.signed_distance(x) ** 2
 
 
+def _unit(v: object, name: str) -> np.ndarray:
+    """A finite, non-zero 3-vector, normalised; NaN-proof."""
+    a = as_vector(v, 3, name)
+    length = float(np.linalg.norm(a))
+    if not length > 0:
+        raise ValueError(f"{name} must be a non-zero 3-vector, got {v!r}")
+    return a / length
+
+
 def _check_n(n: int) -> int:
-    if int(n) != n or n < 1:
-        raise ValueError(f"number of samples must be a positive integer, got {n!r}")
-    return int(n)
+    return as_count(n, "number of samples n", minimum=1)
 
 
 def _quadratic_first_root(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -165,12 +172,9 @@ class Plane(Surface):
     """The plane through ``point`` with unit ``normal`` (κ_1 = κ_2 = 0). Sampled in a disc of ``radius``."""
 
     def __init__(self, point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), radius: float = 1.0):
-        self.point = np.asarray(point, dtype=float)
-        nrm = np.asarray(normal, dtype=float)
-        if nrm.shape != (3,) or np.linalg.norm(nrm) == 0:
-            raise ValueError(f"normal must be a non-zero 3-vector, got {normal!r}")
-        self.normal = nrm / np.linalg.norm(nrm)
-        self.radius = float(radius)
+        self.point = as_vector(point, 3, "point")
+        self.normal = _unit(normal, "normal")
+        self.radius = as_real(radius, "radius", positive=True)
 
     def closest_point(self, x: np.ndarray) -> FootPoint:
         x = as_points(x, "x")
@@ -197,10 +201,8 @@ class Sphere(Surface):
     """Sphere |x − c| = r, outward normal, κ_1 = κ_2 = −1/r (centres of curvature at s − r n)."""
 
     def __init__(self, radius: float = 1.0, center=(0.0, 0.0, 0.0)):
-        if not radius > 0:
-            raise ValueError(f"radius must be positive, got {radius!r}")
-        self.radius = float(radius)
-        self.center = np.asarray(center, dtype=float)
+        self.radius = as_real(radius, "radius", positive=True)
+        self.center = as_vector(center, 3, "center")
 
     def closest_point(self, x: np.ndarray) -> FootPoint:
         x = as_points(x, "x")
@@ -228,12 +230,10 @@ class Cylinder(Surface):
     """
 
     def __init__(self, radius: float = 1.0, axis=(0.0, 0.0, 1.0), point=(0.0, 0.0, 0.0), length: float = 2.0):
-        if not radius > 0:
-            raise ValueError(f"radius must be positive, got {radius!r}")
-        self.radius, self.length = float(radius), float(length)
-        a = np.asarray(axis, dtype=float)
-        self.axis = a / np.linalg.norm(a)
-        self.point = np.asarray(point, dtype=float)
+        self.radius = as_real(radius, "radius", positive=True)
+        self.length = as_real(length, "length", positive=True)
+        self.axis = _unit(axis, "axis")
+        self.point = as_vector(point, 3, "point")
 
     def closest_point(self, x: np.ndarray) -> FootPoint:
         x = as_points(x, "x")
@@ -275,10 +275,10 @@ class Ellipsoid(Surface):
     """
 
     def __init__(self, axes=(1.0, 0.7, 0.45), center=(0.0, 0.0, 0.0)):
-        self.axes = np.asarray(axes, dtype=float)
-        if self.axes.shape != (3,) or np.any(self.axes <= 0):
+        self.axes = as_vector(axes, 3, "axes")
+        if not np.all(self.axes > 0):
             raise ValueError(f"axes must be three positive semi-axis lengths, got {axes!r}")
-        self.center = np.asarray(center, dtype=float)
+        self.center = as_vector(center, 3, "center")
 
     def _foot_local(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         e = self.axes
@@ -357,10 +357,13 @@ class HeightField(Surface):
     ):
         if height is None:
             height, gradient, hessian = _default_height()
-        elif gradient is None or hessian is None:
+        elif not (callable(height) and callable(gradient) and callable(hessian)):
             raise ValueError("a custom height field needs height, gradient and hessian callables")
         self.h, self.grad, self.hess = height, gradient, hessian
-        self.domain = tuple(float(v) for v in domain)
+        x0, x1, y0, y1 = as_vector(domain, 4, "domain (x0, x1, y0, y1)")
+        if not (x0 < x1 and y0 < y1):
+            raise ValueError(f"domain (x0, x1, y0, y1) needs x0 < x1 and y0 < y1, got {tuple(domain)!r}")
+        self.domain = (float(x0), float(x1), float(y0), float(y1))
 
     def _geometry(self, u: np.ndarray, v: np.ndarray):
         hx, hy = self.grad(u, v)
@@ -373,7 +376,8 @@ class HeightField(Surface):
         def energy(u, v):
             return 0.5 * ((u - p[:, 0]) ** 2 + (v - p[:, 1]) ** 2 + (self.h(u, v) - p[:, 2]) ** 2)
 
-        done = np.zeros(len(p), bool)
+        done = np.zeros(len(p), bool)   # converged
+        stuck = np.zeros(len(p), bool)  # no descent along the Newton (or gradient) step: left to scipy below
         for _ in range(60):
             hz = self.h(u, v) - p[:, 2]
             hx, hy = self.grad(u, v)
@@ -391,13 +395,16 @@ class HeightField(Surface):
             e0 = energy(u, v)
             s = np.ones(len(p))
             for _ in range(30):
-                worse = energy(u + s * du, v + s * dv) > e0 + 1e-16 * (1 + e0)
+                worse = ~(energy(u + s * du, v + s * dv) <= e0 + 1e-16 * (1 + e0))  # NaN counts as worse
                 if not worse.any():
                     break
                 s = np.where(worse, 0.5 * s, s)
-            u, v = np.where(done, u, u + s * du), np.where(done, v, v + s * dv)
-            done |= np.hypot(s * du, s * dv) <= 1e-15 * (1 + np.hypot(u, v))
-            if done.all():
+            worse = ~(energy(u + s * du, v + s * dv) <= e0 + 1e-16 * (1 + e0))
+            stuck |= worse & ~done
+            s = np.where(worse | done | stuck, 0.0, s)  # never a step that increases the energy
+            u, v = u + s * du, v + s * dv
+            done |= ~stuck & (np.hypot(s * du, s * dv) <= 1e-15 * (1 + np.hypot(u, v)))
+            if (done | stuck).all():
                 break
         for i in np.flatnonzero(~done):  # rare: polish with scipy
             pi = p[i]
@@ -410,12 +417,27 @@ class HeightField(Surface):
         return np.stack([u, v], axis=1)
 
     def closest_point(self, x: np.ndarray) -> FootPoint:
+        """Foot points by Newton's method on ½‖(u, v, h(u, v)) − p‖² (see the class docstring); a
+        ``ValueError`` for points where it finds no stationary point (far from the surface, where h
+        and its derivatives overflow or the iteration stalls) rather than a non-finite answer."""
         x = as_points(x, "x")
-        uv = self._newton_foot(x)
-        u, v = uv[:, 0], uv[:, 1]
-        foot = np.stack([u, v, self.h(u, v)], axis=1)
-        n, kappa, dirs = self._geometry(u, v)
-        return FootPoint(foot, n, np.sum((x - foot) * n, axis=1), kappa, dirs)
+        with np.errstate(all="ignore"):
+            uv = self._newton_foot(x)
+            u, v = uv[:, 0], uv[:, 1]
+            foot = np.stack([u, v, self.h(u, v)], axis=1)
+            n, kappa, dirs = self._geometry(u, v)
+            r = x - foot
+            # stationary: p − s along the normal, to 1e-7 of the lengths involved
+            tangential = np.linalg.norm(r - np.sum(r * n, axis=1)[:, None] * n, axis=1)
+            ok = np.isfinite(foot).all(axis=1) & np.isfinite(kappa).all(axis=1) & (
+                tangential <= 1e-7 * (1.0 + np.linalg.norm(x, axis=1) + np.linalg.norm(r, axis=1)))
+        if not ok.all():
+            bad = np.flatnonzero(~ok)
+            raise ValueError(f"HeightField.closest_point: no foot point found for {bad.size} of {len(x)} points "
+                             f"(first: {x[bad[0]].tolist()}); Newton's method on the squared distance does not "
+                             "converge that far from the surface's sampled domain "
+                             f"{self.domain}")
+        return FootPoint(foot, n, np.sum(r * n, axis=1), kappa, dirs)
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """Area-uniform on the domain: uniform (x, y), accepted with probability W/W_max."""

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from course.registration import PointCloudTarget, Sphere, register
-from course.registration.motion import invert_transform, random_transform, rotation_error_deg, transform_points
+from course.registration.motion import invert_transform, rotation_error_deg, transform_points
+from course.registration.problems import misaligned
 from course.registration.scans import depth_scan, load_bunny, look_at_camera, read_ply, sample_mesh, scan_pair
 
 
@@ -81,8 +82,8 @@ def test_known_transform_recovered_on_bunny_scans(bunny):
     assert min(overlap) > 1500
     pts, nrm = sample_mesh(V, F, 150_000, rng)
     target = PointCloudTarget(pts, nrm)
-    T = random_transform(rng, 10.0, 0.005, center=a.points.mean(0))
-    src = transform_points(invert_transform(T), a.points)
+    p = misaligned(points=a.points, angle_deg=10.0, shift=0.005, seed=rng)
+    src, T = p.source, p.transformation
     r = register(src, target, "gauss-newton", max_distance=0.02, max_iterations=20, true_transformation=T)
     assert rotation_error_deg(r.transformation, T) < 0.02
     # partial overlap: scan A against scan B, far points rejected by max_distance

@@ -123,5 +123,5 @@ def test_bad_inputs():
         Sphere(-1.0)
     with pytest.raises(ValueError, match="semi-axis"):
         Ellipsoid((1.0, 0.0, 1.0))
-    with pytest.raises(ValueError, match="positive integer"):
+    with pytest.raises(ValueError, match="number of samples n must be an integer >= 1, got 0"):
         Sphere().sample(0, np.random.default_rng())
