@@ -60,7 +60,10 @@ class UnobservableMotionWarning(UserWarning):
 
 def plane_rows(x: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Rows h_i = (n_i, x_i × n_i) (m, 6): n_iᵀ v(x_i) = h_iᵀ C for the velocity v(x) = c̄ + c × x (Lecture §2.4)."""
-    return np.hstack([normals, np.cross(x, normals)])
+    h = np.empty((len(x), 6))
+    h[:, :3] = normals
+    h[:, 3:] = np.cross(x, normals)
+    return h
 
 
 def point_to_plane_system(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -101,8 +101,9 @@ class Step:
 
     def objective(self, corr: Correspondences) -> float:
         """Σ r_i² at the correspondences (r_i = ‖x_i − y_i‖ or d_i, see ``residual``)."""
-        r = corr.residual if self.residual == "point" else corr.distance
-        return float(np.vdot(r, r))
+        if self.residual == "point":
+            return float(np.einsum("ij,ij->", corr.residual, corr.residual))
+        return float(np.einsum("i,i->", corr.distance, corr.distance))
 
     def twist(self, corr: Correspondences) -> np.ndarray:
         """The step's twist C = (c̄, c) (6,) at these correspondences."""

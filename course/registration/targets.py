@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -26,6 +27,8 @@ __all__ = ["Frame", "Correspondences", "NearestState", "Target", "SurfaceTarget"
            "find_correspondences", "NEEDS"]
 
 NEEDS = ("points", "normals", "curvatures")
+NEAREST_CANDIDATES = 4  # K of PointCloudTarget.nearest
+PARALLEL_QUERY = 2048   # queries of at least this many points use all cores
 
 
 @dataclass(frozen=True)
@@ -93,7 +96,7 @@ class Correspondences:
     def __len__(self) -> int:
         return len(self.index)
 
-    @property
+    @cached_property
     def residual(self) -> np.ndarray:
         """f_i = x_i − y_i (m, 3)."""
         return self.x - self.foot
@@ -168,11 +171,16 @@ class SurfaceTarget(Target):
 
 @dataclass(frozen=True)
 class NearestState:
-    """Cached nearest-neighbour data of the source points (see :meth:`PointCloudTarget.nearest`)."""
+    """What :meth:`PointCloudTarget.nearest` keeps between calls for the same source points: the
+    position ``reference`` (n, 3) at which each point was last queried, the indices ``candidates``
+    (n, K) of its K nearest target points then (m where fewer lay within the query bound), and a radius
+    ``clear`` (n,): every other target point lies at least that far from the reference; ``margin2`` (n,)
+    the squared distance a point may move with its nearest candidate unchanged."""
 
     reference: np.ndarray
-    index: np.ndarray
-    margin: np.ndarray
+    candidates: np.ndarray
+    clear: np.ndarray
+    margin2: np.ndarray
 
 
 def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
@@ -189,7 +197,7 @@ class PointCloudTarget(Target):
     """A target point cloud (m, 3) with optional normals (m, 3) and curvature data κ (m, 2),
     directions (m, 2, 3), validated here once; the KD-tree is built here once. Missing normals and
     curvatures are estimated on first use (:mod:`course.registration.estimation`, ``k`` neighbours).
-    ``cache_neighbours=False`` turns off the nearest-neighbour margins of :meth:`nearest` (every query
+    ``cache_neighbours=False`` turns off the nearest-neighbour candidates of :meth:`nearest` (every query
     goes to the KD-tree)."""
 
     def __init__(
@@ -230,6 +238,7 @@ class PointCloudTarget(Target):
         # points lie far from the target compared with its spacing (32k queries, 200k target: 94 vs
         # 211 ms), and 1.9x faster to build; queries near convergence are about as fast.
         self._tree = cKDTree(self.points, leafsize=32, balanced_tree=False, compact_nodes=False)
+        self._padded = np.vstack([self.points, np.full((1, 3), np.inf)])  # index m: "no point"
 
     def __len__(self) -> int:
         return len(self.points)
@@ -253,51 +262,85 @@ class PointCloudTarget(Target):
         """Exact nearest target point of each x_i (world coordinates) within ``max_distance``:
         (distances, indices, state for the next call); distance inf and index m where there is none.
 
-        A KD-tree query (k = 2) at reference positions x⁰_i gives the nearest distance d1 and the
-        second-nearest d2 (or, where no second point lies within ``max_distance``, that bound). While a
-        point stays within the margin ‖x_i − x⁰_i‖ < (d2 − d1)/2 its nearest target point cannot
-        change (every other target point is then at least d2 − δ > d1 + δ away), so only the points
-        that left their margin are queried again. Registration moves points less and less, so late
-        iterations query few points."""
-        if not self.cache_neighbours:
-            d, j = self._tree.query(x, k=1, distance_upper_bound=max_distance, workers=-1)
-            return d, j, None
-        if state is None or len(state.reference) != len(x):
-            d, j = self._tree.query(x, k=2, distance_upper_bound=max_distance, workers=-1)
-            return d[:, 0], j[:, 0], NearestState(x.copy(), j[:, 0].copy(), _margin(d, max_distance))
-        moved = x - state.reference
-        stay = np.einsum("ij,ij->i", moved, moved) < (state.margin * (1 - 1e-9)) ** 2
-        idx, ref, margin = state.index, state.reference, state.margin
-        if not stay.all():
-            rest = np.flatnonzero(~stay)
-            d, j = self._tree.query(x[rest], k=2, distance_upper_bound=max_distance, workers=-1)
-            idx, ref, margin = idx.copy(), ref.copy(), margin.copy()
-            idx[rest], ref[rest], margin[rest] = j[:, 0], x[rest], _margin(d, max_distance)
-        found = idx < len(self.points)
-        diff = x - self.points[np.where(found, idx, 0)]
+        A KD-tree query at a reference position x⁰_i returns the K nearest target points of x⁰_i
+        (within twice ``max_distance``) and the radius D_i beyond which all the others lie. When x_i has
+        moved by δ_i = ‖x_i − x⁰_i‖, every other target point is at least D_i − δ_i away from it, so if the
+        nearest of the K candidates is closer than that, it is the nearest target point (and if no
+        candidate lies within ``max_distance`` while D_i − δ_i exceeds it, no target point does); while
+        δ_i < (d2_i − d1_i)/2, d1_i and d2_i the two nearest distances at x⁰_i, the nearest has not changed.
+        Only the points without such a certificate are queried again. Registration moves points less
+        and less, so late iterations query few points."""
+        idx, state = self._nearest_index(x, state, max_distance)
+        diff = x - self._padded[idx]
         dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-        found &= dist <= max_distance  # a cached neighbour may lie beyond this call's bound
-        return np.where(found, dist, np.inf), np.where(found, idx, len(self.points)), NearestState(ref, idx, margin)
+        found = dist <= max_distance
+        return np.where(found, dist, np.inf), np.where(found, idx, len(self.points)), state
+
+    def _nearest_index(self, x: np.ndarray, state: NearestState | None,
+                       max_distance: float) -> tuple[np.ndarray, NearestState | None]:
+        """The index of the exact nearest target point of each x_i, or m where certainly no target point
+        lies within ``max_distance`` (an index < m may still lie farther: callers compare the distance)."""
+        m = len(self.points)
+        if not self.cache_neighbours:
+            return self._query(x, 1, max_distance)[1], None
+        bound = 2 * max_distance
+        if state is None or len(state.reference) != len(x):
+            d, j = self._query(x, self._k_candidates, bound)
+            return j[:, 0], _nearest_state(x.copy(), d, j, bound)
+        moved = x - state.reference
+        delta2 = np.einsum("ij,ij->i", moved, moved)
+        idx = state.candidates[:, 0].copy()
+        check = np.flatnonzero(~(delta2 < state.margin2))  # the others kept their nearest candidate
+        if check.size:
+            cand = state.candidates[check]
+            diff = np.take(self._padded, cand, axis=0) - x[check, None, :]
+            dc = np.einsum("nkj,nkj->nk", diff, diff)
+            col = np.argmin(dc, axis=1)
+            nearest = np.sqrt(dc[np.arange(len(check)), col])
+            certain = state.clear[check] - np.sqrt(delta2[check])
+            is_candidate = nearest <= certain
+            none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
+            idx[check] = np.where(is_candidate, cand[np.arange(len(check)), col], m)
+            rest = check[~(is_candidate | none_within)]
+            if rest.size:
+                d, j = self._query(x[rest], self._k_candidates, bound)
+                new = _nearest_state(x[rest], d, j, bound)
+                state = NearestState(*(a.copy() for a in (state.reference, state.candidates, state.clear,
+                                                                       state.margin2)))
+                state.reference[rest], state.candidates[rest] = new.reference, new.candidates
+                state.clear[rest], state.margin2[rest] = new.clear, new.margin2
+                idx[rest] = j[:, 0]
+        return idx, state
+
+    @property
+    def _k_candidates(self) -> int:
+        return min(NEAREST_CANDIDATES, len(self.points))
+
+    def _query(self, x: np.ndarray, k: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
+        """KD-tree query (distances, indices) of shape (n,) for k = 1, (n, k) otherwise; on all cores for
+        large queries (scipy starts its threads per call: not worth it for a few points)."""
+        return self._tree.query(x, k=k, distance_upper_bound=bound, workers=-1 if len(x) >= PARALLEL_QUERY else 1)
 
     def correspondences(self, x, max_distance=np.inf, need="normals", state=None, frame=IDENTITY):
         _check_need(need)
         n = len(x)
-        dist, j, new_state = self.nearest(frame.to_world(x), state, max_distance * frame.scale)
-        if np.isfinite(max_distance) and not (inside := dist <= max_distance * frame.scale).all():
+        xw = frame.to_world(x)
+        j, new_state = self._nearest_index(xw, state, max_distance * frame.scale)
+        # x_i − y_i in the frame (inf where there is no y_i); np.take: ~3x faster than fancy indexing here
+        f = (xw - np.take(self._padded, j, axis=0)) / frame.scale
+        if np.isfinite(max_distance) and not (inside := np.einsum("ij,ij->i", f, f) <= max_distance**2).all():
             keep = np.flatnonzero(inside)
-            j, xs = j[keep], x[keep]
+            j, xs, f = j[keep], x[keep], f[keep]
         else:
             keep, xs = np.arange(n), x
-        foot = frame.to_local(self.points[j])
         normal = distance = kappa = dirs = None
         if need != "points":
-            normal = self.normals[j]
-            f = xs - foot
+            normal = np.take(self.normals, j, axis=0)
             distance = np.einsum("ij,ij->i", f, normal)
         if need == "curvatures":
             K, D = self.curvature_data()
-            kappa, dirs = K[j] * frame.scale, D[j]
-        return Correspondences(keep, xs, foot, normal, distance, kappa, dirs, n, new_state)
+            kappa, dirs = np.take(K, j, axis=0) * frame.scale, np.take(D, j, axis=0)
+        return Correspondences(keep, xs, xs - f, normal, distance, kappa, dirs, n, new_state)
 
     def nearest_distance(self, x, frame=IDENTITY):
         return self._tree.query(frame.to_world(x), k=1, workers=-1)[0] / frame.scale
@@ -308,12 +351,16 @@ class PointCloudTarget(Target):
         return self._normals[self._tree.query(frame.to_world(x), k=1, workers=-1)[1]]
 
 
-def _margin(d: np.ndarray, max_distance: float) -> np.ndarray:
-    """Half the gap between the nearest and the second-nearest distance (d (n, 2) from a k = 2 query);
-    where no second point lies within ``max_distance``, the bound stands in for it; 0 (query again)
-    where no point does."""
-    second = np.where(np.isfinite(d[:, 1]), d[:, 1], max_distance)
-    return np.where(np.isfinite(d[:, 0]), 0.5 * (second - d[:, 0]), 0.0)
+def _nearest_state(x: np.ndarray, d: np.ndarray, j: np.ndarray, bound: float) -> "NearestState":
+    """The state of a K-nearest query (distances d, indices j (n, K)) at x within ``bound``: the radius
+    beyond which every other target point lies is the K-th distance or, where fewer than K points lie
+    within the bound, the bound; the nearest candidate stays the nearest while a point moves less than
+    half the gap between the nearest and the second-nearest distance (where there is no nearest within
+    the bound: the check of every call)."""
+    clear = np.where(np.isfinite(d[:, -1]), d[:, -1], bound)
+    second = np.where(np.isfinite(d[:, 1]), d[:, 1], clear) if d.shape[1] > 1 else clear
+    margin2 = np.where(np.isfinite(d[:, 0]), (0.5 * (second - d[:, 0])) ** 2, -1.0)
+    return NearestState(x, j, clear, margin2)
 
 
 def as_target(target: object) -> Target:

@@ -76,3 +76,24 @@ def test_surface_and_cloud_targets_answer_in_a_frame():
                            target.nearest_distance(x), atol=1e-12)
         assert np.allclose(target.normals_near(frame.to_local(x), frame), world.normal)
     assert PointCloudTarget(pts).normals_near(x) is None  # no normals at hand: none estimated for this
+
+
+@pytest.mark.parametrize("m", [3, 5, 2000])
+def test_cached_candidates_are_exact_for_moves_of_every_size(m):
+    """Moves below the nearest-gap margin, between it and the candidate radius, and beyond it: the
+    answer is always the KD-tree's (targets smaller than the number of candidates included)."""
+    rng = np.random.default_rng(4)
+    pts = rng.random((m, 3))
+    target = PointCloudTarget(pts)
+    ref = cKDTree(pts)
+    x = rng.random((3000, 3))
+    _, _, state = target.nearest(x)
+    spacing = np.median(ref.query(pts, k=2)[0][:, 1])
+    for scale in (1e-3, 0.1, 0.3, 0.6, 1.0, 3.0):
+        x = x + scale * spacing * rng.normal(size=x.shape)
+        for bound in (np.inf, 2 * spacing):
+            d, j, state = target.nearest(x, state, max_distance=bound)
+            d_ref, j_ref = ref.query(x, distance_upper_bound=bound)
+            found = np.isfinite(d_ref)
+            assert np.array_equal(np.isfinite(d), found)
+            assert np.array_equal(j[found], j_ref[found]) and np.allclose(d[found], d_ref[found], atol=1e-15)
