@@ -243,7 +243,7 @@ def _warn_unobservable(corr: Correspondences, target: Target, frame: Frame, rank
     """At the initial pose: the motions that do not change Σ d_i² to second order, the null space of
     (H, M) with H = Σ h_i h_iᵀ, h_i = (n_i, x_i × n_i) (Lecture §2.4); named in an
     :class:`UnobservableMotionWarning`. Skipped for point clouds without normals at hand."""
-    normals = corr.normal if corr.normal is not None else target.normals_near(corr.x, frame)
+    normals = target.normals_at(corr, frame)
     if normals is None:
         return []
     null = solve_observable(plane_matrix(corr.x, normals), np.zeros(6), motion_matrix(corr.x), rank_tolerance).null_space

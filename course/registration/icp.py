@@ -48,7 +48,7 @@ def best_rigid_motion_svd(x: np.ndarray, y: np.ndarray, weights: np.ndarray | No
     reflection fix keeps det R = +1), t = ȳ − R x̄.
     """
     xc, yc, w, mx, my = _prepare(x, y, weights)
-    H = (xc * w[:, None]).T @ yc
+    H = np.dot((xc * w[:, None]).T, yc)
     U, _, Vt = np.linalg.svd(H)
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0])
     R = Vt.T @ D @ U.T
@@ -59,7 +59,7 @@ def best_rigid_motion_quaternion(x: np.ndarray, y: np.ndarray, weights: np.ndarr
     """Horn's closed form (1987): the unit quaternion q maximising qᵀ N q, N the symmetric 4x4 matrix
     built from S = Σ w_i x̃_i ỹ_iᵀ, is its top eigenvector; t = ȳ − R x̄ (Lecture §2.3)."""
     xc, yc, w, mx, my = _prepare(x, y, weights)
-    S = (xc * w[:, None]).T @ yc
+    S = np.dot((xc * w[:, None]).T, yc)
     Sxx, Sxy, Sxz = S[0]
     Syx, Syy, Syz = S[1]
     Szx, Szy, Szz = S[2]

@@ -155,7 +155,7 @@ def invert_transform(T: np.ndarray) -> np.ndarray:
 
 def transform_points(T: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Apply ``x ↦ R x + t`` to an (n, 3) array."""
-    return x @ T[:3, :3].T + T[:3, 3]
+    return np.dot(x, T[:3, :3].T) + T[:3, 3]  # np.dot: BLAS with the transpose as a flag (x @ R.T copies)
 
 
 def rotation_angle(T: np.ndarray) -> float:

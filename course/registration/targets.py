@@ -80,7 +80,9 @@ class Correspondences:
     ``index`` (m,) indices into the source; ``x`` (m, 3) source points; ``foot`` y (m, 3);
     ``normal`` n (m, 3) or None; ``distance`` d = nᵀ(x − y) (m,) or None; ``curvatures`` κ (m, 2)
     and ``directions`` (m, 2, 3) or None; ``n_source`` the number of source points; ``state`` what the
-    target can reuse at the next query of the same source points (:meth:`PointCloudTarget.nearest`).
+    target can reuse at the next query of the same source points (:meth:`PointCloudTarget.nearest`);
+    ``target_index`` (m,) the matched target points of a point cloud (Open3D's ``correspondence_set``
+    is ``np.stack([index, target_index], 1)``), None for a surface.
     """
 
     index: np.ndarray
@@ -92,6 +94,7 @@ class Correspondences:
     directions: np.ndarray | None
     n_source: int
     state: "NearestState | None" = None
+    target_index: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.index)
@@ -133,9 +136,9 @@ class Target(ABC):
         """Distance of each x_i to the target (frame units)."""
 
     @abstractmethod
-    def normals_near(self, x: np.ndarray, frame: Frame = IDENTITY) -> np.ndarray | None:
-        """Unit normals of the target at the closest points of the x_i, or None when the target has none
-        at hand (a point cloud whose normals were neither given nor estimated yet)."""
+    def normals_at(self, corr: Correspondences, frame: Frame = IDENTITY) -> np.ndarray | None:
+        """Unit normals (m, 3) of the target at the foot points of ``corr`` (found in ``frame``), or None
+        when the target has none at hand (a point cloud whose normals were neither given nor estimated)."""
 
 
 def _check_need(need: str) -> None:
@@ -165,8 +168,8 @@ class SurfaceTarget(Target):
     def nearest_distance(self, x, frame=IDENTITY):
         return np.abs(self.surface.signed_distance(frame.to_world(x))) / frame.scale
 
-    def normals_near(self, x, frame=IDENTITY):
-        return self.surface.closest_point(frame.to_world(x)).normal
+    def normals_at(self, corr, frame=IDENTITY):
+        return corr.normal if corr.normal is not None else self.surface.closest_point(frame.to_world(corr.x)).normal
 
 
 @dataclass(frozen=True)
@@ -282,7 +285,7 @@ class PointCloudTarget(Target):
         lies within ``max_distance`` (an index < m may still lie farther: callers compare the distance)."""
         m = len(self.points)
         if not self.cache_neighbours:
-            return self._query(x, 1, max_distance)[1], None
+            return self._query(x, 1, max_distance)[1][:, 0], None
         bound = 2 * max_distance
         if state is None or len(state.reference) != len(x):
             d, j = self._query(x, self._k_candidates, bound)
@@ -317,9 +320,10 @@ class PointCloudTarget(Target):
         return min(NEAREST_CANDIDATES, len(self.points))
 
     def _query(self, x: np.ndarray, k: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
-        """KD-tree query (distances, indices) of shape (n,) for k = 1, (n, k) otherwise; on all cores for
+        """KD-tree query: distances and indices (n, k) of the k nearest within ``bound``; on all cores for
         large queries (scipy starts its threads per call: not worth it for a few points)."""
-        return self._tree.query(x, k=k, distance_upper_bound=bound, workers=-1 if len(x) >= PARALLEL_QUERY else 1)
+        d, j = self._tree.query(x, k=k, distance_upper_bound=bound, workers=-1 if len(x) >= PARALLEL_QUERY else 1)
+        return (d[:, None], j[:, None]) if k == 1 else (d, j)
 
     def correspondences(self, x, max_distance=np.inf, need="normals", state=None, frame=IDENTITY):
         _check_need(need)
@@ -340,15 +344,15 @@ class PointCloudTarget(Target):
         if need == "curvatures":
             K, D = self.curvature_data()
             kappa, dirs = np.take(K, j, axis=0) * frame.scale, np.take(D, j, axis=0)
-        return Correspondences(keep, xs, xs - f, normal, distance, kappa, dirs, n, new_state)
+        return Correspondences(keep, xs, xs - f, normal, distance, kappa, dirs, n, new_state, j)
 
     def nearest_distance(self, x, frame=IDENTITY):
         return self._tree.query(frame.to_world(x), k=1, workers=-1)[0] / frame.scale
 
-    def normals_near(self, x, frame=IDENTITY):
-        if self._normals is None:
-            return None
-        return self._normals[self._tree.query(frame.to_world(x), k=1, workers=-1)[1]]
+    def normals_at(self, corr, frame=IDENTITY):
+        if corr.normal is not None:
+            return corr.normal
+        return None if self._normals is None else np.take(self._normals, corr.target_index, axis=0)
 
 
 def _nearest_state(x: np.ndarray, d: np.ndarray, j: np.ndarray, bound: float) -> "NearestState":

@@ -74,8 +74,12 @@ def test_surface_and_cloud_targets_answer_in_a_frame():
         assert np.allclose(local.normal, world.normal)
         assert np.allclose(target.nearest_distance(frame.to_local(x), frame) * frame.scale,
                            target.nearest_distance(x), atol=1e-12)
-        assert np.allclose(target.normals_near(frame.to_local(x), frame), world.normal)
-    assert PointCloudTarget(pts).normals_near(x) is None  # no normals at hand: none estimated for this
+        points_only = target.correspondences(frame.to_local(x), 0.5 / frame.scale, "points", frame=frame)
+        assert np.allclose(target.normals_at(points_only, frame), world.normal)
+    cloud = PointCloudTarget(pts)
+    assert cloud.normals_at(cloud.correspondences(x, need="points")) is None  # no normals at hand: none estimated
+    c = cloud.correspondences(x, 0.5, need="points")
+    assert np.array_equal(c.foot, cloud.points[c.target_index])  # Open3D's correspondence_set: (index, target_index)
 
 
 @pytest.mark.parametrize("m", [3, 5, 2000])
