@@ -12,8 +12,9 @@ error below 1e-3 degree within ``--budget`` iterations, and the median number of
 share of starts that converge (``scipy.stats.binomtest(k, n).proportion_ci(method="wilson")``: with
 20 starts a share is known to about ±0.2, so compare methods on the paired counts); then, on the same
 starts, how many only SDM and how many only Gauss–Newton (full step) brings home. ICP (point-to-point)
-is the baseline; it converges linearly (rate near 0.96 on the ellipsoid), so it gets its own budget
-(``--icp-budget``, default 500 iterations).
+is the baseline; it converges linearly (rate near 0.96 on the ellipsoid: about 280 iterations from 20
+degrees), so it gets its own budget (``--icp-budget``, default 300 iterations; its runs take most of
+the running time).
 
 Targets are analytic surfaces with exact foot points, normals and curvatures (400 sample points of
 the surface as the source), so a failure is the method's, not the sampling's. "+ Wolfe" adds the
@@ -66,7 +67,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--angles", type=float, nargs="+", default=[20.0, 45.0, 70.0, 90.0, 120.0])
     ap.add_argument("--budget", type=int, default=50)
-    ap.add_argument("--icp-budget", type=int, default=500)
+    ap.add_argument("--icp-budget", type=int, default=300)
     args = ap.parse_args()
     surfaces = (("ellipsoid (1, 0.7, 0.45)", Ellipsoid((1.0, 0.7, 0.45))), ("height field", HeightField()))
     print(f"# converged: rotation error < {THRESHOLD_DEG:g} deg within {args.budget} iterations "

@@ -27,7 +27,8 @@ Wolfe search. Columns:
   for the same kind of step (point-to-plane for Gauss–Newton, SDM, Newton; point-to-point for ICP and
   the gradient method);
 * whole call: the wall time of building the target and running N iterations, N being the iterations
-  Open3D's step of that kind needs to reach the threshold (or its budget), and its ratio to Open3D's
+  Open3D's step of that kind needs to reach the threshold (or its budget; for the gradient method, with
+  half the point-to-point budget, its own iterations and no ratio), and its ratio to Open3D's
   registration_icp of N iterations (which builds its KD-tree inside the call; ours builds the
   PointCloudTarget: KD-tree plus the validation of the points and the given normals), with the final
   error of that call;
@@ -75,26 +76,33 @@ def scan_to_scan_pair(V, F, resolution, rng):
         PointCloudTarget(B.points, nB, cB.curvatures, cB.directions)
 
 
-def make_pairs(quick: bool, rng: np.random.Generator):
-    """(name, source, target, truth, max distance, what "iters<1e-3deg" counts against)."""
+PAIRS = ("bunny", "heightfield", "bunny scan-to-scan", "small scan-to-scan")
+
+
+def make_pairs(quick: bool, rng: np.random.Generator, names=PAIRS):
+    """(name, source, target, truth, max distance, what "iters<1e-3deg" counts against) for the named pairs
+    (each pair draws from its own stream of ``rng``, so a subset gives the same pairs)."""
+    streams = dict(zip(PAIRS, rng.spawn(len(PAIRS))))
     V, F = load_bunny()
-    scan, _ = scan_pair((V, F), angle_deg=40.0, resolution=200)
-    bunny_target = mesh_sample_target(V, F, 200_000 if quick else 800_000, rng)
-    p1 = misaligned(points=scan.points, angle_deg=10.0, shift=0.005, seed=rng)
-    S = HeightField()
-    hscan = depth_scan(S, look_at_camera([0.0, 0.0, 5.0], [0.0, 0.0, 0.0], width=180, height=180, fov_deg=30.0))
-    dense = S.sample(200_000, rng)
-    fp = S.closest_point(dense)
-    h_target = PointCloudTarget(dense, fp.normal, fp.curvatures, fp.directions)
-    p2 = misaligned(points=hscan.points, angle_deg=10.0, shift=0.05, seed=rng)
-    p3, s2s = scan_to_scan_pair(V, F, 150 if quick else 200, rng)
-    p4, small = scan_to_scan_pair(V, F, 150, rng)
-    return [
-        ("bunny", p1.source, bunny_target, p1.transformation, 0.02, "truth"),
-        ("heightfield", p2.source, h_target, p2.transformation, 0.5, "truth"),
-        ("bunny scan-to-scan", p3.source, s2s, p3.transformation, 0.01, "limit"),
-        ("small scan-to-scan", p4.source, small, p4.transformation, 0.01, "limit"),
-    ]
+    out = []
+    for name in names:
+        g = streams[name]
+        if name == "bunny":
+            scan, _ = scan_pair((V, F), angle_deg=40.0, resolution=200)
+            target = mesh_sample_target(V, F, 200_000 if quick else 800_000, g)
+            p, max_dist, ref = misaligned(points=scan.points, angle_deg=10.0, shift=0.005, seed=g), 0.02, "truth"
+        elif name == "heightfield":
+            S = HeightField()
+            hscan = depth_scan(S, look_at_camera([0.0, 0.0, 5.0], [0.0, 0.0, 0.0], width=180, height=180, fov_deg=30.0))
+            dense = S.sample(200_000, g)
+            fp = S.closest_point(dense)
+            target = PointCloudTarget(dense, fp.normal, fp.curvatures, fp.directions)
+            p, max_dist, ref = misaligned(points=hscan.points, angle_deg=10.0, shift=0.05, seed=g), 0.5, "truth"
+        else:
+            p, target = scan_to_scan_pair(V, F, 150 if quick or name.startswith("small") else 200, g)
+            max_dist, ref = 0.01, "limit"
+        out.append((name, p.source, target, p.transformation, max_dist, ref))
+    return out
 
 
 def best_time(fn, repeats: int) -> float:
@@ -181,14 +189,14 @@ def o3d_per_iteration(s, t, kind, max_dist, repeats):
 
 # ---- the table --------------------------------------------------------------------------------------
 
-OURS = (  # label, kind of step, options, iteration budget ("fast" or "slow"), NN cache
+OURS = (  # label, kind of step, options, iteration budget ("fast", "slow", "half"), NN cache
     ("ours Gauss-Newton (p2plane)", "point-to-plane", dict(method="gauss-newton"), "fast", True),
     ("ours G-N, no NN cache", "point-to-plane", dict(method="gauss-newton"), "fast", False),
     ("ours SDM (clamped, lecture)", "point-to-plane", dict(method="sdm"), "fast", True),
     ("ours SDM + Wolfe on F", "point-to-plane", dict(method="sdm", line_search="wolfe"), "fast", True),
     ("ours Newton (exact Hessian)", "point-to-plane", dict(method="newton"), "fast", True),
     ("ours ICP (p2point)", "point-to-point", dict(method="icp"), "slow", True),
-    ("ours gradient + Wolfe", "point-to-point", dict(method="gradient"), "slow", True),
+    ("ours gradient + Wolfe", "point-to-point", dict(method="gradient"), "half", True),
 )
 SAME_STEP = {"gauss-newton": "point-to-plane", "icp": "point-to-point"}  # ours = Open3D's step, same pose
 
@@ -197,19 +205,28 @@ def fmt(v, spec, empty=""):
     return empty if v is None else format(v, spec)
 
 
+def print_row(label, it, err, ms, ratio, n_whole, whole, wratio, werr, same):
+    print(f"{label:28s} {fmt(it, 'd', '-'):>13s} {err:10.2e} {ms:8.2f} {fmt(ratio, '.2f') + ('x' if ratio else ''):>8s} "
+          f"{n_whole:3d} {whole:9.1f} {fmt(wratio, '.2f') + ('x' if wratio else ''):>8s} {werr:10.2e} "
+          f"{fmt(same, '.1e'):>10s}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smaller bunny target, fewer iterations and repeats")
+    ap.add_argument("--pairs", nargs="+", choices=PAIRS, default=list(PAIRS), metavar="PAIR",
+                    help=f"which pairs (default all: {', '.join(repr(p) for p in PAIRS)})")
     args = ap.parse_args()
     rng = np.random.default_rng(2024)
-    repeats = 3 if args.quick else 5
+    repeats = 2 if args.quick else 3
     budget = {"fast": 12, "slow": 40 if args.quick else 60}
+    budget["half"] = budget["slow"] // 2
     print(f"# threshold {THRESHOLD_DEG:g} degree from a 10 degree start; times are the best of {repeats}; "
           f"ms/iter marginal over iterations {MARGINAL[0]}..{MARGINAL[1]}")
     print(f"# Open3D {o3d.__version__}" if o3d is not None else
           f"# Open3D peer missing ({type(O3D_ERROR).__name__}: {O3D_ERROR}); printing ours only")
     t0 = time.perf_counter()
-    pairs = make_pairs(args.quick, rng)
+    pairs = make_pairs(args.quick, rng, args.pairs)
     print(f"# building the pairs (scans, samples, normals, curvatures): {time.perf_counter() - t0:.1f} s")
     for name, src, target, T, max_dist, reference in pairs:
         what = "within 1e-3 deg of its own limit" if reference == "limit" else "within 1e-3 deg of the truth"
@@ -218,7 +235,6 @@ def main() -> None:
         print(f"{'method':28s} {'iters<1e-3deg':>13s} {'final err':>10s} {'ms/iter':>8s} {'/Open3D':>8s} "
               f"{'N':>3s} {'whole ms':>9s} {'/Open3D':>8s} {'err (deg)':>10s} {'vs Open3D':>10s}")
         peer: dict[str, dict] = {}
-        rows = []
         if o3d is not None:
             s, t = o3d_clouds(src, target)
             for kind, n_it in (("point-to-plane", budget["fast"]), ("point-to-point", budget["slow"])):
@@ -229,8 +245,8 @@ def main() -> None:
                 final = o3d_call(s, t, kind, max_dist, n_whole)
                 peer[kind] = dict(ms=1e3 * o3d_per_iteration(s, t, kind, max_dist, repeats), poses=poses, n=n_whole,
                                   whole=1e3 * whole)
-                rows.append((f"Open3D {kind}", it, rotation_error_deg(poses[-1], T), peer[kind]["ms"], None,
-                             n_whole, peer[kind]["whole"], None, rotation_error_deg(final, T), None))
+                print_row(f"Open3D {kind}", it, rotation_error_deg(poses[-1], T), peer[kind]["ms"], None,
+                          n_whole, peer[kind]["whole"], None, rotation_error_deg(final, T), None)
         for label, kind, kw, size, cache in OURS:
             n_it = budget[size]
             tgt = target if cache else fresh(target, cache=False)
@@ -238,17 +254,14 @@ def main() -> None:
             it = settled_below(errs, THRESHOLD_DEG)
             ms = 1e3 * ours_per_iteration(src, tgt, max_dist, repeats, **kw)
             p = peer.get(kind)
-            n_whole = p["n"] if p else (n_it if it is None else max(it, 1))
+            same_n = p is not None and size != "half"  # whole calls of Open3D's iteration count
+            n_whole = p["n"] if same_n else (n_it if it is None else max(it, 1))
             whole, final = ours_whole(src, target, max_dist, n_whole, repeats, cache, **kw)
             same = None
             if p and SAME_STEP.get(kw["method"]) == kind and len(kw) == 1:
                 same = rotation_error_deg(poses[-1], p["poses"][-1])
-            rows.append((label, it, rotation_error_deg(poses[-1], T), ms, ms / p["ms"] if p else None, n_whole,
-                         1e3 * whole, 1e3 * whole / p["whole"] if p else None, rotation_error_deg(final, T), same))
-        for label, it, err, ms, ratio, n_whole, whole, wratio, werr, same in rows:
-            print(f"{label:28s} {fmt(it, 'd', '-'):>13s} {err:10.2e} {ms:8.2f} {fmt(ratio, '.2f') + ('x' if ratio else ''):>8s} "
-                  f"{n_whole:3d} {whole:9.1f} {fmt(wratio, '.2f') + ('x' if wratio else ''):>8s} {werr:10.2e} "
-                  f"{fmt(same, '.1e'):>10s}")
+            print_row(label, it, rotation_error_deg(poses[-1], T), ms, ms / p["ms"] if p else None, n_whole,
+                      1e3 * whole, 1e3 * whole / p["whole"] if same_n else None, rotation_error_deg(final, T), same)
     print(f"\n# {time.perf_counter() - t0:.0f} s in all")
 
 

@@ -26,6 +26,9 @@ One ``line_search`` option with one vocabulary for every method:
 
 both on the true objective along the step's twist C: φ(s) = Σ_i min(r_i(s)², max_distance²), r_i(s) the
 residual of exp(sC) x_i against a fresh closest point (:func:`line_objective`).
+
+A new method is a subclass: a frozen keyword-only dataclass with ``name``, ``needs``, ``residual`` and a
+``twist(corr)`` (its options are its fields); ``register(source, target, MyStep(...))`` runs it.
 """
 
 from __future__ import annotations

@@ -177,8 +177,9 @@ class NearestState:
     """What :meth:`PointCloudTarget.nearest` keeps between calls for the same source points: the
     position ``reference`` (n, 3) at which each point was last queried, the indices ``candidates``
     (n, K) of its K nearest target points then (m where fewer lay within the query bound), and a radius
-    ``clear`` (n,): every other target point lies at least that far from the reference; ``margin2`` (n,)
-    the squared distance a point may move with its nearest candidate unchanged."""
+    ``clear`` (n,): every other target point lies at least that far from the reference (−inf: no
+    certificate, the row was queried for its nearest point only); ``margin2`` (n,) the squared
+    distance a point may move with its nearest candidate unchanged."""
 
     reference: np.ndarray
     candidates: np.ndarray
@@ -242,6 +243,8 @@ class PointCloudTarget(Target):
         # 211 ms), and 1.9x faster to build; queries near convergence are about as fast.
         self._tree = cKDTree(self.points, leafsize=32, balanced_tree=False, compact_nodes=False)
         self._padded = np.vstack([self.points, np.full((1, 3), np.inf)])  # index m: "no point"
+        sample = self.points[:: max(1, m // 256)]
+        self._spacing = float(np.median(self._tree.query(sample, k=2)[0][:, 1]))  # typical point spacing
 
     def __len__(self) -> int:
         return len(self.points)
@@ -282,38 +285,62 @@ class PointCloudTarget(Target):
     def _nearest_index(self, x: np.ndarray, state: NearestState | None,
                        max_distance: float) -> tuple[np.ndarray, NearestState | None]:
         """The index of the exact nearest target point of each x_i, or m where certainly no target point
-        lies within ``max_distance`` (an index < m may still lie farther: callers compare the distance)."""
+        lies within ``max_distance`` (an index < m may still lie farther: callers compare the distance).
+
+        While the points move by more than the target's spacing (the first iterations from a far start),
+        certificates would not hold at the next call: they are queried for their nearest point only,
+        within ``max_distance``, as Open3D does; once they move less, for K candidates."""
         m = len(self.points)
         if not self.cache_neighbours:
             return self._query(x, 1, max_distance)[1][:, 0], None
-        bound = 2 * max_distance
         if state is None or len(state.reference) != len(x):
-            d, j = self._query(x, self._k_candidates, bound)
-            return j[:, 0], _nearest_state(x.copy(), d, j, bound)
+            idx, state = self._requery(x, np.arange(len(x)), None, max_distance, certify=False)
+            return idx, state
         moved = x - state.reference
         delta2 = np.einsum("ij,ij->i", moved, moved)
         idx = state.candidates[:, 0].copy()
         check = np.flatnonzero(~(delta2 < state.margin2))  # the others kept their nearest candidate
-        if check.size:
-            cand = state.candidates[check]
-            diff = np.take(self._padded, cand, axis=0) - x[check, None, :]
+        if not check.size:
+            return idx, state
+        usable = np.isfinite(state.clear[check])  # rows queried with K candidates
+        cert, rest = check[usable], check[~usable]
+        if cert.size:
+            cand = state.candidates[cert]
+            diff = np.take(self._padded, cand, axis=0) - x[cert, None, :]
             dc = np.einsum("nkj,nkj->nk", diff, diff)
             col = np.argmin(dc, axis=1)
-            nearest = np.sqrt(dc[np.arange(len(check)), col])
-            certain = state.clear[check] - np.sqrt(delta2[check])
+            nearest = np.sqrt(dc[np.arange(len(cert)), col])
+            certain = state.clear[cert] - np.sqrt(delta2[cert])
             is_candidate = nearest <= certain
             none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
-            idx[check] = np.where(is_candidate, cand[np.arange(len(check)), col], m)
-            rest = check[~(is_candidate | none_within)]
-            if rest.size:
-                d, j = self._query(x[rest], self._k_candidates, bound)
-                new = _nearest_state(x[rest], d, j, bound)
-                state = NearestState(*(a.copy() for a in (state.reference, state.candidates, state.clear,
-                                                                       state.margin2)))
-                state.reference[rest], state.candidates[rest] = new.reference, new.candidates
-                state.clear[rest], state.margin2[rest] = new.clear, new.margin2
-                idx[rest] = j[:, 0]
+            idx[cert] = np.where(is_candidate, cand[np.arange(len(cert)), col], m)
+            rest = np.concatenate([rest, cert[~(is_candidate | none_within)]])
+        if rest.size:
+            certify = np.median(delta2) < self._spacing**2  # the points move less than the target's spacing
+            idx[rest], state = self._requery(x, rest, state, max_distance, certify)
         return idx, state
+
+    def _requery(self, x: np.ndarray, rows: np.ndarray, state: NearestState | None, max_distance: float,
+                 certify: bool) -> tuple[np.ndarray, NearestState]:
+        """KD-tree query of x[rows]: with ``certify`` for K candidates within twice ``max_distance``
+        (a certificate for later calls), else for the nearest point within ``max_distance`` (none: the
+        rows are queried again next time). Returns their nearest indices and the updated state."""
+        K = self._k_candidates
+        if certify:
+            bound = 2 * max_distance
+            d, j = self._query(x[rows], K, bound)
+            clear = np.where(np.isfinite(d[:, -1]), d[:, -1], bound)
+            second = np.where(np.isfinite(d[:, 1]), d[:, 1], clear) if K > 1 else clear
+            margin2 = np.where(np.isfinite(d[:, 0]), (0.5 * (second - d[:, 0])) ** 2, -1.0)
+        else:
+            d, j = self._query(x[rows], 1, max_distance)
+            j = np.hstack([j, np.full((len(rows), K - 1), len(self.points))])
+            clear, margin2 = np.full(len(rows), -np.inf), np.full(len(rows), -1.0)
+        if state is None:
+            return j[:, 0], NearestState(x.copy(), j, clear, margin2)
+        state = NearestState(*(a.copy() for a in (state.reference, state.candidates, state.clear, state.margin2)))
+        state.reference[rows], state.candidates[rows], state.clear[rows], state.margin2[rows] = x[rows], j, clear, margin2
+        return j[:, 0], state
 
     @property
     def _k_candidates(self) -> int:
@@ -353,18 +380,6 @@ class PointCloudTarget(Target):
         if corr.normal is not None:
             return corr.normal
         return None if self._normals is None else np.take(self._normals, corr.target_index, axis=0)
-
-
-def _nearest_state(x: np.ndarray, d: np.ndarray, j: np.ndarray, bound: float) -> "NearestState":
-    """The state of a K-nearest query (distances d, indices j (n, K)) at x within ``bound``: the radius
-    beyond which every other target point lies is the K-th distance or, where fewer than K points lie
-    within the bound, the bound; the nearest candidate stays the nearest while a point moves less than
-    half the gap between the nearest and the second-nearest distance (where there is no nearest within
-    the bound: the check of every call)."""
-    clear = np.where(np.isfinite(d[:, -1]), d[:, -1], bound)
-    second = np.where(np.isfinite(d[:, 1]), d[:, 1], clear) if d.shape[1] > 1 else clear
-    margin2 = np.where(np.isfinite(d[:, 0]), (0.5 * (second - d[:, 0])) ** 2, -1.0)
-    return NearestState(x, j, clear, margin2)
 
 
 def as_target(target: object) -> Target:

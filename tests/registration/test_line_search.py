@@ -21,7 +21,7 @@ def test_strong_wolfe_matches_scipy_and_satisfies_conditions(x):
     ref = line_search(rosen, rosen_der, x, p, c1=c1, c2=c2)
     assert ref[0] is not None
     assert r.step == pytest.approx(ref[0], rel=1e-6)
-    assert r.history and r.evaluations == len(r.history)
+    assert r.history and r.nfev == len(r.history) and r.evaluations == r.nfev  # the old name stays an alias
 
 
 def test_wolfe_small_c2_on_a_quadratic_finds_the_minimiser():

@@ -126,3 +126,27 @@ def test_point_cloud_targets_without_normals_estimate_them_on_demand():
     r = register(p.source, PointCloudTarget(dense), "gauss-newton", max_iterations=15,
                  true_transformation=p.transformation)
     assert r.history.rotation_error_deg[-1] < 0.1 and r.fitness == 1.0
+
+
+def test_a_new_method_is_a_subclass(problem):
+    """Levenberg-style damping of Gauss–Newton in a dozen lines: (H + μ M) C = −b."""
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    from course.registration import Step
+    from course.registration.gradient import motion_matrix as metric
+
+    @dataclass(frozen=True, kw_only=True)
+    class Damped(Step):
+        name: ClassVar[str] = "damped"
+        needs: ClassVar[str] = "normals"
+        residual: ClassVar[str] = "plane"
+        damping: float = 0.1
+
+        def twist(self, corr):
+            H, b = point_to_plane_system(corr.x, corr.normal, corr.distance)
+            return -np.linalg.solve(H + self.damping * metric(corr.x), b)
+
+    assert Damped.options() == ("line_search", "rank_tolerance", "damping")
+    r = register(problem.source, E, Damped(damping=0.01), max_iterations=30, true_transformation=problem.transformation)
+    assert r.success and r.method == "damped" and r.history.rotation_error_deg[-1] < 1e-8
