@@ -40,11 +40,12 @@ from typing import Callable, ClassVar
 import numpy as np
 
 from ..line_search import backtracking_armijo, strong_wolfe
+from . import _fast
 from ._validation import as_choice, as_real
-from .gradient import motion_matrix, objective_gradient, steepest_descent_direction
+from .gradient import objective_gradient, steepest_descent_direction
 from .icp import best_rigid_motion
-from .motion import rigid_update, transform_points, twist_exp, twist_log
-from .newton import newton_step, newton_system, point_to_plane_system, sdm_system, solve_observable
+from .motion import make_transform, rigid_update, transform_points, twist_exp, twist_log
+from .newton import newton_step, newton_system, sdm_system, solve_observable
 from .targets import Correspondences
 
 __all__ = ["Iterate", "StepResult", "Step", "ICP", "Gradient", "GaussNewton", "SDM", "Newton", "STEPS", "METHODS",
@@ -160,10 +161,10 @@ class ICP(Step):
         as_choice(self.closed_form, "closed_form", ("svd", "quaternion"))
 
     def closed_form_motion(self, corr: Correspondences) -> np.ndarray:
-        R, t = best_rigid_motion(corr.x, corr.foot, method=self.closed_form)
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = R, t
-        return T
+        """:func:`~course.registration.icp.best_rigid_motion` of the pairs (x_i, y_i), as a 4x4 transform."""
+        if self.closed_form == "svd":
+            return _fast.rigid_motion(corr.x, corr.foot)
+        return make_transform(*best_rigid_motion(corr.x, corr.foot, method=self.closed_form))
 
     def twist(self, corr):
         return twist_log(self.closed_form_motion(corr))
@@ -197,7 +198,7 @@ class Gradient(Step):
                              "the search chooses it (leave step out)")
 
     def twist(self, corr):
-        return steepest_descent_direction(motion_matrix(corr.x), objective_gradient(corr.x, corr.foot))
+        return steepest_descent_direction(_fast.motion_matrix(corr.x), objective_gradient(corr.x, corr.foot))
 
     def fixed_step(self):
         return self.step
@@ -229,12 +230,13 @@ class GaussNewton(Step):
                              f"(got motion={self.motion!r})")
 
     def system(self, corr: Correspondences) -> tuple[np.ndarray, np.ndarray]:
-        """(H, b) of the step H C = −b at these correspondences."""
-        return point_to_plane_system(corr.x, corr.normal, corr.distance)
+        """(H, b) of the step H C = −b at these correspondences
+        (:func:`~course.registration.newton.point_to_plane_system`)."""
+        return _fast.plane_system(corr.x, corr.normal, corr.distance)
 
     def twist(self, corr):
         H, b = self.system(corr)
-        return solve_observable(H, b, motion_matrix(corr.x), self.rank_tolerance).step
+        return solve_observable(H, b, _fast.motion_matrix(corr.x), self.rank_tolerance).step
 
     def apply(self, C):
         return rigid_update(C, self.motion)
@@ -261,7 +263,7 @@ class SDM(GaussNewton):
 
     def system(self, corr):
         return sdm_system(corr.x, corr.normal, corr.distance, corr.curvatures, corr.directions, self.clamp,
-                          self.second_order)
+                          self.second_order, plane=_fast.plane_system(corr.x, corr.normal, corr.distance))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -275,9 +277,9 @@ class Newton(GaussNewton):
     needs: ClassVar[str] = "curvatures"
 
     def twist(self, corr):
-        plane = point_to_plane_system(corr.x, corr.normal, corr.distance)
+        plane = _fast.plane_system(corr.x, corr.normal, corr.distance)
         H, b = newton_system(corr.x, corr.normal, corr.distance, corr.curvatures, corr.directions, plane=plane)
-        return newton_step(H, b, motion_matrix(corr.x), plane[0], self.rank_tolerance)[0].step
+        return newton_step(H, b, _fast.motion_matrix(corr.x), plane[0], self.rank_tolerance)[0].step
 
 
 def _slopes(x: np.ndarray, C: np.ndarray, corr: Correspondences, residual: str) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,69 @@
+"""Internal fast paths of the registration loop: the same quantities as the formula functions students
+read (named in each docstring, tested equal to them in tests/registration/test_fast.py), computed with
+fewer passes over the points. Numpy is slow on (n, 3) arrays along their short axis (a reduction over
+the points, a broadcast add of a 3-vector); a matrix product with the points as its long dimension is a
+single BLAS call. Every function takes arrays the loop has validated already.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["moments", "motion_matrix", "plane_system", "rigid_motion"]
+
+
+def _with_ones(x: np.ndarray) -> np.ndarray:
+    out = np.empty((len(x), 4))
+    out[:, :3] = x
+    out[:, 3] = 1.0
+    return out
+
+
+def moments(x: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
+    """G = [x 1]ᵀ [y 1] (4x4): Σ x_i y_iᵀ, Σ x_i, Σ y_i and n in one product (y = x if not given)."""
+    xh = _with_ones(x)
+    return np.dot(xh.T, xh if y is None else _with_ones(y))
+
+
+def motion_matrix(x: np.ndarray) -> np.ndarray:
+    """:func:`course.registration.gradient.motion_matrix` (unweighted), from :func:`moments`."""
+    G = moments(x)
+    S, sx, n = G[:3, :3], G[:3, 3], G[3, 3]
+    K = np.array([[0.0, -sx[2], sx[1]], [sx[2], 0.0, -sx[0]], [-sx[1], sx[0], 0.0]])  # [Σ x]×
+    M = np.empty((6, 6))
+    M[:3, :3] = n * np.eye(3)
+    M[:3, 3:] = -K
+    M[3:, :3] = K
+    M[3:, 3:] = np.trace(S) * np.eye(3) - S
+    return M
+
+
+def plane_system(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`course.registration.newton.point_to_plane_system`: H = Σ h_i h_iᵀ, b = Σ d_i h_i with
+    h_i = (n_i, x_i × n_i), both from one product of the rows (h_i, d_i)."""
+    A = np.empty((len(x), 7))
+    A[:, :3] = normals
+    x0, x1, x2 = x[:, 0], x[:, 1], x[:, 2]
+    n0, n1, n2 = normals[:, 0], normals[:, 1], normals[:, 2]
+    np.subtract(x1 * n2, x2 * n1, out=A[:, 3])
+    np.subtract(x2 * n0, x0 * n2, out=A[:, 4])
+    np.subtract(x0 * n1, x1 * n0, out=A[:, 5])
+    A[:, 6] = d
+    G = np.dot(A.T, A)
+    return G[:6, :6], G[:6, 6].copy()
+
+
+def rigid_motion(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`course.registration.icp.best_rigid_motion_svd` (unweighted) as a 4x4 transform: the
+    cross-covariance Σ (x_i − x̄)(y_i − ȳ)ᵀ = Σ x_i y_iᵀ − n x̄ ȳᵀ from :func:`moments` (the loop's points
+    are centred on the source, so the subtraction loses nothing), then the same SVD with the reflection fix."""
+    G = moments(x, y)
+    n = G[3, 3]
+    mx, my = G[:3, 3] / n, G[3, :3] / n
+    H = G[:3, :3] - n * np.outer(mx, my)
+    U, _, Vt = np.linalg.svd(H)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0])
+    T = np.eye(4)
+    T[:3, :3] = Vt.T @ D @ U.T
+    T[:3, 3] = my - T[:3, :3] @ mx
+    return T
