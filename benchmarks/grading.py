@@ -16,7 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from course import authoring, release
+from course import authoring
+from course.grading import release
 from course.grading import grader
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,10 +9,11 @@ Cells start with a ``# %%`` line; the rest of the line says what the cell is::
     # %% [solution] id=q1_coefficients
     # %% [grade] id=q1_tests points=2
     # %% [locked] id=setup
-    # %% [markdown solution] id=q3_explain
+    # %% [markdown manual] id=q3_explain points=2   (a written answer, graded by hand)
 
-``solution``, ``grade`` and ``locked`` cells get nbgrader metadata (schema_version 3). Notebooks
-are written without outputs. ``python -m course.authoring SCRIPT.py OUT.ipynb``.
+``solution``, ``grade`` and ``locked`` cells get nbgrader metadata
+(:func:`course.grading.format.nbgrader_cell`); ``manual`` is short for ``grade solution``.
+Notebooks are written without outputs. ``python -m course.authoring SCRIPT.py OUT.ipynb``.
 """
 
 from __future__ import annotations
@@ -23,22 +24,9 @@ from pathlib import Path
 
 import nbformat
 
+from .grading.format import nbgrader_cell
+
 _HEADER = re.compile(r"^# %%(?P<rest>.*)$")
-
-
-def _nbgrader(kind: set[str], options: dict[str, str], cell_type: str) -> dict:
-    meta = {
-        "schema_version": 3,
-        "grade": "grade" in kind,
-        "solution": "solution" in kind,
-        "locked": "locked" in kind or "grade" in kind,
-        "grade_id": options["id"],
-    }
-    if "grade" in kind:
-        meta["points"] = float(options.get("points", 1))
-        if meta["points"].is_integer():
-            meta["points"] = int(meta["points"])
-    return meta
 
 
 def notebook_from_script(text: str):
@@ -55,6 +43,8 @@ def notebook_from_script(text: str):
     for header, lines in blocks:
         tags = re.match(r"^\[(?P<tags>[^\]]*)\]\s*(?P<opts>.*)$", header)
         kind = set(tags.group("tags").split()) if tags else set()
+        if "manual" in kind:
+            kind |= {"grade", "solution"}
         options = dict(re.findall(r"(\w+)=(\S+)", tags.group("opts"))) if tags else {}
         while lines and not lines[-1].strip():
             lines.pop()
@@ -68,7 +58,7 @@ def notebook_from_script(text: str):
         if kind & {"solution", "grade", "locked"}:
             if "id" not in options:
                 raise ValueError(f"cell '# %% {header}' needs id=...")
-            cell.metadata["nbgrader"] = _nbgrader(kind, options, cell.cell_type)
+            cell.metadata["nbgrader"] = nbgrader_cell(kind, options["id"], float(options.get("points", 1)))
         nb.cells.append(cell)
     for index, cell in enumerate(nb.cells):  # stable ids keep diffs small
         cell["id"] = f"cell-{index:03d}"

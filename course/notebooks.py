@@ -14,7 +14,9 @@ from queue import Empty
 import nbformat
 from nbclient import NotebookClient
 
-ROOT = Path(__file__).resolve().parents[1]
+from . import checkout
+
+ROOT = checkout() or Path.cwd()
 LECTURE_DIRS = ("notebooks",)
 
 

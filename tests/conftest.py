@@ -10,7 +10,8 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="session")
 def warmup(tmp_path_factory):
     """The grader's own small exercise: (solutions dir, exercises dir), made from its script."""
-    from course import authoring, release
+    from course import authoring
+    from course.grading import release
 
     base = tmp_path_factory.mktemp("warmup")
     solutions, exercises = base / "solutions", base / "exercises"

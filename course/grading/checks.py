@@ -1,7 +1,8 @@
-"""Assertions for grade cells. They run in the grader's process, on plain data only.
+"""What grade cells use: the ``@check`` decorator, and assertions that run in the grader's
+process, on plain data only.
 
-Each first checks the *kind* of what the student returned (a number, an array of the expected
-shape, finite), then compares, and fails with a sentence a student can act on.
+Each assertion first checks the *kind* of what the student returned (a number, an array of the
+expected shape, finite), then compares, and fails with a sentence a student can act on.
 """
 
 from __future__ import annotations
@@ -9,6 +10,25 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
+
+def check(fn=None, *, points: float | None = None, visibility: str | None = None, timeout: float | None = None):
+    """Mark a check (``def test_NAME(student)``) with its own ``points`` (partial credit: every
+    check of the cell then has points, adding up to the cell's), its Gradescope ``visibility``
+    ("visible", "after_due_date", "after_published", "hidden"; default "visible", and
+    "after_published" for hidden checks) and ``timeout``, the time limit in seconds of each call
+    it makes to the student's code (default: the grader's ``--cell-timeout``).
+
+    The grader reads these from the cell's source without running it
+    (:func:`course.grading.format.parse_checks`), so they must be literals. Used as ``@check`` or
+    ``@check(points=2)``; it returns the function unchanged.
+    """
+
+    def mark(function):
+        function.course_check = {"points": points, "visibility": visibility, "timeout": timeout}
+        return function
+
+    return mark(fn) if fn is not None else mark
 
 
 def as_numeric(actual: Any, what: str = "the result") -> np.ndarray:
@@ -62,8 +82,11 @@ def assert_shape(actual: Any, shape: tuple[int, ...], what: str = "the result") 
     return array
 
 
-def assert_rotation(actual: Any, what: str = "the rotation", tol: float = 1e-8) -> np.ndarray:
-    """``actual`` is a proper 3x3 rotation: orthogonal with determinant +1 (not a reflection)."""
+def assert_rotation(actual: Any, what: str = "the rotation", tol: float = 1e-6) -> np.ndarray:
+    """``actual`` is a proper 3x3 rotation: orthogonal with determinant +1 (not a reflection).
+
+    ``tol`` bounds max |RᵀR - I|: 1e-6 accepts a rotation computed in float32 (eps 1.2e-7), and any
+    matrix that is not a rotation misses it by far more."""
     R = assert_shape(actual, (3, 3), what)
     if not np.isfinite(R).all():
         raise AssertionError(f"{what} contains NaN or inf")

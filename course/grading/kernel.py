@@ -1,14 +1,16 @@
 """A submission executed in a sandboxed kernel, and the :class:`RemoteStudent` checks call into.
 
-The kernel is a separate process (own session and process group, stdout/stderr to /dev/null,
-address space capped by :mod:`course.grading.sandbox`). Every cell and every call has a time
-limit; on a timeout the kernel is interrupted, and if it does not come back, or if it died
-(``os._exit``, a crash), a fresh kernel is started and the cells that had run are replayed, so one
-broken answer costs only its own questions.
+The kernel is a separate process started by :mod:`course.grading.sandbox` (own user, namespaces,
+limits: :mod:`course.grading.isolation`), with an allowlisted environment. Every cell and every
+call has a time limit; on a timeout the kernel is interrupted, and if it does not come back, or if
+it died (``os._exit``, a crash), a fresh kernel is started and the cells that had run are
+replayed, so one broken answer costs only its own questions. A kernel that does not start is
+tried again; if it never starts, :class:`KernelStartError` ends the grading as "could not grade".
 """
 
 from __future__ import annotations
 
+import json
 import os
 import queue
 import signal
@@ -16,8 +18,11 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
-from jupyter_client import KernelManager
+import zmq
+from jupyter_client import BlockingKernelClient, KernelManager
+from jupyter_client.connect import channel_socket_types
 from jupyter_client.kernelspec import KernelSpec, KernelSpecManager
 
 from . import student as student_mod
@@ -26,16 +31,51 @@ from .student import KernelDied, Student, StudentTimeout
 RESULT_MIME = "application/vnd.course.result+json"
 MAX_KEPT_OUTPUT = 20_000  # characters of a cell's output kept for its reason
 MAX_FILE_BYTES = 1 << 30  # the largest file a submission may write
+MAX_MESSAGE_BYTES = 96 * 2**20  # larger messages from the kernel are dropped by zmq, unread
+START_ATTEMPTS = 3
+
+
+class KernelStartError(RuntimeError):
+    """The kernel did not start, after every attempt: the grader cannot grade (not a score)."""
 
 
 class _SandboxSpecs(KernelSpecManager):
     def get_kernel_spec(self, kernel_name: str) -> KernelSpec:
         return KernelSpec(
-            argv=[sys.executable, "-I", "-m", "course.grading.sandbox", "-f", "{connection_file}",
+            argv=[sys.executable, "-I", "-B", "-m", "course.grading.sandbox", "-f", "{connection_file}",
                   "--HistoryManager.enabled=False", "--IPKernelApp.trio_loop=False"],
             display_name="course grading sandbox",
             language="python",
         )
+
+
+class _CappedClient(BlockingKernelClient):
+    """A kernel client whose sockets refuse messages larger than MAX_MESSAGE_BYTES: a submission
+    that publishes a huge message cannot make the grader's process allocate it."""
+
+    def _create_connected_socket(self, channel, identity=None):
+        sock = self.context.socket(channel_socket_types[channel])
+        sock.linger = 1000
+        sock.setsockopt(zmq.MAXMSGSIZE, MAX_MESSAGE_BYTES)
+        if identity:
+            sock.identity = identity
+        sock.connect(self._make_url(channel))
+        return sock
+
+
+def kernel_environment(setup: dict) -> dict:
+    """The kernel's whole environment: nothing of the grader's (an allowlist, not a filter)."""
+    return {
+        "PATH": f"{Path(sys.executable).parent}:/usr/local/bin:/usr/bin:/bin",
+        "LANG": "C.UTF-8",
+        "MPLBACKEND": "agg",
+        "PYTHONHASHSEED": "0",
+        "PYTHONDONTWRITEBYTECODE": "1",
+        "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+        "JUPYTER_PLATFORM_DIRS": "1",
+        "PYDEVD_DISABLE_FILE_VALIDATION": "1",
+        "COURSE_SANDBOX": json.dumps(setup),
+    }
 
 
 @dataclass
@@ -45,6 +85,7 @@ class Execution:
     status: str  # "ok", "error", "timeout", "died" or "exited"
     ename: str = ""
     evalue: str = ""
+    line: int | None = None  # the line of the cell an error points at (IPython's traceback)
     output: str = ""
     results: list = field(default_factory=list)  # our result payloads published during the run
     seconds: float = 0.0
@@ -62,29 +103,52 @@ class Execution:
 
 
 class KernelSession:
-    """One sandboxed IPython kernel, restartable."""
+    """One sandboxed IPython kernel, restartable. ``setup`` is the launcher's set-up
+    (:mod:`course.grading.sandbox`); ``folder`` a grader-only folder for the connection file and
+    the launcher's log."""
 
-    def __init__(self, cwd: str, memory_bytes: int = 0, startup_timeout: float = 60.0, on_start=None) -> None:
-        self.cwd, self.memory_bytes, self.startup_timeout = cwd, memory_bytes, startup_timeout
+    def __init__(self, setup: dict, folder: str, startup_timeout: float = 60.0, on_start=None) -> None:
+        self.setup, self.folder, self.startup_timeout = setup, Path(folder), startup_timeout
         self.on_start = on_start  # called with the kernel's pid after each start
         self.km: KernelManager | None = None
         self.kc = None
+        self.starts = 0
 
     # -- life cycle ---------------------------------------------------------------------------
-    def start(self) -> None:
-        env = {k: v for k, v in os.environ.items() if not k.startswith("JPY_")}
-        env.update(
-            COURSE_SANDBOX_MEMORY=str(self.memory_bytes), COURSE_SANDBOX_FILE_SIZE=str(MAX_FILE_BYTES),
-            MPLBACKEND="agg", PYTHONHASHSEED="0",
-            OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
-        )
-        self.km = KernelManager(kernel_name="course-sandbox", kernel_spec_manager=_SandboxSpecs())
-        self.km.start_kernel(cwd=self.cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    def launch(self) -> None:
+        """Start the kernel's process (it boots while the caller does other work)."""
+        self.starts += 1
+        self.log = self.folder / f"kernel-{self.starts}.log"
+        self.km = KernelManager(kernel_name="course-sandbox", kernel_spec_manager=_SandboxSpecs(),
+                                connection_file=str(self.folder / f"connection-{self.starts}.json"))
+        self.km.client_factory = _CappedClient
+        with open(self.log, "wb") as log:
+            self.km.start_kernel(cwd=os.path.join(self.setup["scratch"], "tmp"), env=kernel_environment(self.setup),
+                                 stdout=subprocess.DEVNULL, stderr=log)
         if self.on_start is not None:
             self.on_start(self.pid)
+
+    def connect(self) -> None:
+        """Wait until the launched kernel answers."""
         self.kc = self.km.client()
         self.kc.start_channels()
         self.kc.wait_for_ready(timeout=self.startup_timeout)
+
+    def start(self, launched: bool = False) -> None:
+        """A ready kernel, trying up to START_ATTEMPTS times; else :class:`KernelStartError`."""
+        reasons = []
+        for attempt in range(START_ATTEMPTS):
+            try:
+                if not (launched and attempt == 0):
+                    self.launch()
+                self.connect()
+                return
+            except Exception as exc:  # noqa: BLE001 - a timeout, a launcher that failed, zmq
+                tail = self.log.read_text(errors="replace")[-600:].strip() if self.log.exists() else ""
+                reasons.append(f"{type(exc).__name__}: {str(exc)[:200]}" + (f" [{tail}]" if tail else ""))
+                self.kill()
+                time.sleep(0.5 * (attempt + 1))
+        raise KernelStartError(f"the kernel did not start ({START_ATTEMPTS} attempts): {reasons[-1]}")
 
     @property
     def pid(self) -> int | None:
@@ -181,28 +245,45 @@ class KernelSession:
             elif kind == "error":
                 out.status = "error"
                 out.ename, out.evalue = str(content.get("ename", ""))[:100], str(content.get("evalue", ""))[:500]
+                out.line = _cell_line(content.get("traceback"))
             elif kind in ("display_data", "execute_result"):
                 payload = content.get("data", {}).get(RESULT_MIME)
-                if payload is not None and len(out.results) < 4:
-                    out.results.append(payload)
+                if payload is not None:
+                    out.results = [payload]
+
+
+def _cell_line(traceback) -> int | None:
+    """The line of the executed cell that IPython's traceback points at ("Cell In[3], line 7")."""
+    import re
+
+    if not isinstance(traceback, list):
+        return None
+    text = re.sub(r"\x1b\[[0-9;]*m", "", "\n".join(str(t) for t in traceback[-8:]))
+    found = re.findall(r"(?:Cell In\[\d+\]|<ipython-input-[^>]*>|\.py), line (\d+)", text)
+    return int(found[-1]) if found else None
 
 
 @dataclass
 class CellRun:
-    index: int
+    index: int  # the cell's index in the submission (-1: a cell put back from the source)
+    grade_id: str | None
     status: str
     reason: str
     seconds: float
+    line: int | None = None
+
+
+Cell = tuple  # (index in the submission, grade_id or None, code)
 
 
 class Submission:
     """The submission's code cells executed in a :class:`KernelSession`, replayable after a crash."""
 
-    def __init__(self, session: KernelSession, cells: list[tuple[int, str]], cell_timeout: float, deadline: float) -> None:
-        self.session, self.cells = session, cells
+    def __init__(self, session: KernelSession, cells: list[Cell], cell_timeout: float, deadline: float) -> None:
+        self.session, self.cells = session, [tuple(c) for c in cells]
         self.cell_timeout, self.deadline = cell_timeout, deadline
         self.runs: list[CellRun] = []
-        self._good: list[tuple[int, str]] = []  # cells that ran without error, replayed after a crash
+        self._good: list[Cell] = []  # cells that ran without error, replayed after a crash
         self._broken: dict[str, str] = {}  # functions that hung or killed the kernel: not called again
 
     def _budget(self, limit: float) -> float:
@@ -215,10 +296,11 @@ class Submission:
         the next cell finds it dead. So a cell whose kernel died is tried once more on a fresh kernel
         (whose replay drops the cell that really killed it) before it is blamed.
         """
-        for index, code in self.cells:
+        for cell in self.cells:
+            index, grade_id, code = cell
             budget = self._budget(self.cell_timeout)
             if budget <= 0:
-                self.runs.append(CellRun(index, "skipped", "the whole-notebook time limit was reached", 0.0))
+                self.runs.append(CellRun(index, grade_id, "skipped", "the whole-notebook time limit was reached", 0.0))
                 continue
             result = self.session.execute(code, budget)
             if result.status == "died":
@@ -226,10 +308,10 @@ class Submission:
                 if self.session.alive() and self._budget(self.cell_timeout) > 0:
                     result = self.session.execute(code, self._budget(self.cell_timeout))
             if result.status == "ok":
-                self._good.append((index, code))
+                self._good.append(cell)
             elif result.status in ("timeout", "died", "exited"):
                 self._recover()
-            self.runs.append(CellRun(index, result.status, result.reason(), result.seconds))
+            self.runs.append(CellRun(index, grade_id, result.status, result.reason(), result.seconds, result.line))
         return self.runs
 
     def _alive_after(self) -> bool:
@@ -241,18 +323,19 @@ class Submission:
         return self.session.alive()
 
     def _recover(self) -> None:
-        """A fresh kernel with the cells that had run without error, minus any that kill it."""
+        """A fresh kernel with the cells that had run without error, minus any that kill it.
+        Raises :class:`KernelStartError` when no kernel starts."""
         while not self.session.alive():
             self.session.kill()
             self.session.start()
-            for index, code in list(self._good):
+            for cell in list(self._good):
                 budget = self._budget(self.cell_timeout)
                 if budget <= 0:
                     return  # out of time: the calls that follow will say so
-                result = self.session.execute(code, budget)
+                result = self.session.execute(cell[2], budget)
                 if result.status in ("timeout", "died", "exited") or not self._alive_after():
-                    self._good.remove((index, code))
-                    self.runs.append(CellRun(index, "died", "the kernel died during or just after this cell when it was replayed", result.seconds))
+                    self._good.remove(cell)
+                    self.runs.append(CellRun(cell[0], cell[1], "died", "the kernel died during or just after this cell when it was replayed", result.seconds))
                     break
 
     def call(self, name: str, kind: str, args: tuple, kwargs: dict, timeout: float) -> str:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import inspect
 from dataclasses import dataclass
 
-from .. import release
+from . import format as fmt
 from .student import LocalStudent, failure_reason
 
 
@@ -30,15 +30,15 @@ def run_locally(source, answers: dict[str, str] | None = None, *, visible_only: 
     answers = answers or {}
     namespace: dict = {"__name__": "__course_local__"}
     suites = []
-    for cell in source.cells:
-        if cell.cell_type != "code":
+    for cell in source["cells"]:
+        if cell["cell_type"] != "code":
             continue
-        meta = release.nbgrader_metadata(cell) or {}
-        code = answers.get(meta.get("grade_id"), cell.source)
+        meta = fmt.nbgrader_metadata(cell) or {}
+        code = answers.get(meta.get("grade_id"), cell["source"])
         code = "\n".join(line for line in code.split("\n") if not line.lstrip().startswith("%"))
-        if release.is_grade(cell):
+        if fmt.is_autograded(cell):
             if visible_only:
-                code = release.clear_hidden_tests(code)
+                code = fmt.clear_hidden_tests(code)
             module: dict = {"__name__": f"checks_{meta['grade_id']}"}
             exec(compile(code, f"<grade cell {meta['grade_id']}>", "exec"), module)  # noqa: S102
             tests = [f for k, f in module.items() if k.startswith("test_") and inspect.isfunction(f)]
@@ -56,6 +56,7 @@ def run_locally(source, answers: dict[str, str] | None = None, *, visible_only: 
             try:
                 test(student)
             except Exception as exc:  # noqa: BLE001
-                failures[test.__name__] = failure_reason(exc)
+                failures[test.__name__] = failure_reason(exc, student)
+            student._last = None
         outcomes[grade_id] = LocalOutcome(grade_id, failures, len(tests))
     return outcomes

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import inspect
 import linecache
+import os
 import sys
 import traceback
 from typing import Any, Callable
@@ -36,6 +37,15 @@ class StudentTimeout(StudentError):
 
 class KernelDied(StudentError):
     """The student's kernel died during a call (os._exit, a crash, the memory cap)."""
+
+
+class CheckError(Exception):
+    """A mistake in a check itself (the instructor's), e.g. a Python function passed to the student's
+    code: only plain data crosses to the student's kernel."""
+
+
+#: a reply larger than this (JSON text) is refused in the kernel: return what the check needs.
+MAX_REPLY_CHARS = 64 * 2**20
 
 
 def _call_label(name: str, args: tuple, kwargs: dict) -> str:
@@ -85,7 +95,11 @@ def serve_call(namespace: dict, request: str) -> str:
     except BaseException as exc:  # noqa: BLE001 - SystemExit and KeyboardInterrupt are reasons too
         return json.dumps({"status": "raised", "type": wire.clip(type(exc).__name__, 100), "message": _safe_str(exc), "where": _where(exc)})
     try:
-        return json.dumps({"status": "ok", "value": wire.encode(value)})
+        reply = json.dumps({"status": "ok", "value": wire.encode(value)})
+        if len(reply) > MAX_REPLY_CHARS:
+            return json.dumps({"status": "bad_value", "message": f"a value of {len(reply) / 2**20:.0f} MB "
+                               f"(at most {MAX_REPLY_CHARS // 2**20} MB may be returned)"})
+        return reply
     except wire.WireError as exc:
         return json.dumps({"status": "bad_value", "message": wire.clip(str(exc), 300)})
     except BaseException as exc:  # noqa: BLE001 - a hostile __array__ or __float__
@@ -100,14 +114,50 @@ def _safe_str(exc: BaseException) -> str:
     return text if len(text) <= 300 else text[:297] + "..."
 
 
+def _libraries() -> tuple[str, tuple[str, ...], tuple[str, ...]]:
+    """(the course package, site-packages folders, standard-library folders), real paths."""
+    import sysconfig
+
+    import course
+
+    def real(path: str) -> str:
+        return os.path.realpath(path) + os.sep
+
+    paths = sysconfig.get_paths()
+    packages = tuple({real(paths[k]) for k in ("purelib", "platlib")})
+    stdlib = tuple({real(p) for p in (paths["stdlib"], paths["platstdlib"], sys.prefix, sys.base_prefix)})
+    return real(os.path.dirname(course.__file__)), packages, stdlib
+
+
+def _library_of(filename: str, libraries) -> str | None:
+    """The library a frame's file belongs to ("numpy", "python", "course"), or None: the student's."""
+    if filename.startswith("<"):
+        return "python" if filename.startswith("<frozen") else None
+    course_dir, packages, stdlib = libraries
+    path = os.path.realpath(filename)
+    if path.startswith(course_dir):
+        return "course"
+    for folder in packages:
+        if path.startswith(folder):
+            return path[len(folder):].split(os.sep)[0].removesuffix(".py")
+    return "python" if path.startswith(stdlib) else None
+
+
 def _where(exc: BaseException) -> str:
-    """The last line of the student's code in the traceback: 'line 12: x = y @ z'."""
+    """Where in the student's code the exception came from: 'in f, line 12: x = y @ z', and the
+    library it was raised in when it came from one (an error inside numpy points at the student's
+    call, not at numpy's line)."""
     frames = traceback.extract_tb(exc.__traceback__)
-    for frame in reversed(frames):
-        if "course/grading" not in frame.filename.replace("\\", "/"):
-            line = (frame.line or linecache.getline(frame.filename, frame.lineno)).strip()
-            return f"in {frame.name}, line {frame.lineno}: {line}"[:200]
-    return ""
+    libraries = _libraries()
+    owners = [_library_of(frame.filename, libraries) for frame in frames]
+    mine = [i for i, owner in enumerate(owners) if owner is None]
+    if not mine:
+        return ""
+    frame = frames[mine[-1]]
+    line = (frame.line or linecache.getline(frame.filename, frame.lineno)).strip()
+    inside = next((owner for owner in owners[mine[-1] + 1:] if owner not in (None, "course")), None)
+    where = f"in {frame.name}, line {frame.lineno}: {line}"
+    return wire.clip(where + (f" (raised inside {inside})" if inside else ""), 240)
 
 
 def interpret(name: str, args: tuple, kwargs: dict, reply: str) -> Any:
@@ -132,19 +182,26 @@ def interpret(name: str, args: tuple, kwargs: dict, reply: str) -> Any:
     if status == "not_callable":
         raise StudentError(f"`{name}` is {message.get('type', 'not a function')}, not a function")
     if status == "raised":
-        where = f" {message['where']}" if message.get("where") else ""
         text = f": {message['message']}" if message.get("message") else ""
-        hint = " (the exercise is not done yet)" if message.get("type") == "NotImplementedError" else ""
-        raise StudentError(f"{label} raised {message.get('type')}{text}{hint}{where}")
+        if message.get("type") == "NotImplementedError":
+            raise StudentError(f"{label} raised NotImplementedError{text} (the exercise is not done yet)")
+        where = f" {message['where']}" if message.get("where") else ""
+        raise StudentError(f"{label} raised {message.get('type')}{text}{where}")
     if status == "bad_value":
         raise StudentError(f"{label} returned {message.get('message')}")
     raise StudentError(f"{label} gave an unknown reply status {status!r}")
 
 
 def request(name: str, kind: str, args: tuple, kwargs: dict) -> str:
+    """A call as JSON; :class:`CheckError` when the check passes something that is not plain data."""
     import json
 
-    return json.dumps({"name": name, "kind": kind, "args": wire.encode(tuple(args)), "kwargs": wire.encode(dict(kwargs))})
+    try:
+        return json.dumps({"name": name, "kind": kind, "args": wire.encode(tuple(args)), "kwargs": wire.encode(dict(kwargs))})
+    except wire.WireError as exc:
+        raise CheckError(f"the check cannot send its arguments to `{name}` ({exc}): only plain data reaches the "
+                         "student's kernel (numbers, strings, arrays, lists, tuples, dicts); pass a function of the "
+                         "notebook as Expr('its name or source')") from None
 
 
 class Student:
@@ -154,19 +211,25 @@ class Student:
     def _transport(self, name: str, kind: str, args: tuple, kwargs: dict) -> Any:  # pragma: no cover
         raise NotImplementedError
 
+    _last = None  # (call label, value) of the last call that returned: for the reason of a failed check
+
     def __getattr__(self, name: str) -> Callable[..., Any]:
         if name.startswith("_"):
             raise AttributeError(name)
 
         def call(*args: Any, **kwargs: Any) -> Any:
-            return self._transport(name, "call", args, kwargs)
+            return self._returned(name, args, kwargs, self._transport(name, "call", args, kwargs))
 
         call.__name__ = name
         return call
 
     def value(self, name: str) -> Any:
         """The student's global variable ``name``, converted to plain data."""
-        return self._transport(name, "value", (), {})
+        return self._returned(name, (), {}, self._transport(name, "value", (), {}))
+
+    def _returned(self, name: str, args: tuple, kwargs: dict, value: Any) -> Any:
+        self._last = (_call_label(name, args, kwargs), value)
+        return value
 
 
 class LocalStudent(Student):
@@ -180,12 +243,14 @@ class LocalStudent(Student):
         return interpret(name, args, kwargs, reply)
 
 
-def failure_reason(exc: BaseException) -> str:
-    """A short human reason for a failed check: the assertion's message, or the failing line."""
-    return wire.clip(_reason(exc), 1500)
+def failure_reason(exc: BaseException, student: Student | None = None) -> str:
+    """A short human reason for a failed check: the assertion's message, or the failing line; for
+    an error of the check's own code, what the student's last call returned (a check that indexes a
+    result of the wrong shape fails with IndexError: the reason names the shape)."""
+    return wire.clip(_reason(exc, getattr(student, "_last", None)), 1500)
 
 
-def _reason(exc: BaseException) -> str:
+def _reason(exc: BaseException, last) -> str:
     if isinstance(exc, StudentError):
         return str(exc)
     text = _safe_str(exc).strip()
@@ -196,17 +261,25 @@ def _reason(exc: BaseException) -> str:
         frames = traceback.extract_tb(exc.__traceback__)
         line = (frames[-1].line or "").strip() if frames else ""
         return f"check failed: {line}" if line else "check failed"
-    return f"{type(exc).__name__} in the check: {text}"
+    if isinstance(exc, CheckError):
+        return f"an error in the check (not in your code): {text}"
+    if last is not None:
+        label, value = last
+        return f"{label} returned {wire.describe(value)}, which the check could not use ({type(exc).__name__}: {text})"
+    return f"the check failed with {type(exc).__name__}: {text}"
+
+
+HIDDEN_NOTE = "Hidden checks also run when your work is graded: passing these does not guarantee full marks."
 
 
 def run_tests() -> None:
-    """Run the checks defined in the calling grade cell against this notebook.
+    """Run the checks defined in the calling grade cell against this notebook, and report.
 
     Collects the ``test_*`` functions that the calling cell defined (IPython compiles each cell
-    under its own file name), calls each with a :class:`LocalStudent`, prints one line per check,
-    and raises ``AssertionError`` when any failed, so the cell fails as an nbgrader grade cell does.
-    Outside a notebook (when the grader imports the grade cell as a pytest module) it does nothing:
-    there pytest runs the same functions.
+    under its own file name), calls each with a :class:`LocalStudent` and prints one line per
+    check. A failing check does not raise (Run All goes on to the next questions, as Otter's
+    ``grader.check`` does). Outside a notebook (when the grader imports the grade cell as a pytest
+    module) it does nothing: there pytest runs the same functions.
     """
     caller = inspect.currentframe().f_back  # type: ignore[union-attr]
     namespace = caller.f_globals
@@ -226,9 +299,11 @@ def run_tests() -> None:
             test(student)
         except Exception as exc:  # noqa: BLE001 - any failure of a check is a reason to report
             failures.append(test.__name__)
-            print(f"FAILED  {test.__name__}: {failure_reason(exc)}", file=sys.stdout)
+            print(f"FAILED  {test.__name__}: {failure_reason(exc, student)}")
         else:
             print(f"passed  {test.__name__}")
+        student._last = None
     if failures:
-        raise AssertionError(f"{len(failures)} of {len(tests)} checks failed: {', '.join(failures)}")
-    print(f"All {len(tests)} checks passed.")
+        print(f"{len(failures)} of {len(tests)} checks failed: {', '.join(failures)}. {HIDDEN_NOTE}")
+    else:
+        print(f"All {len(tests)} checks passed. {HIDDEN_NOTE}")

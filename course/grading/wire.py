@@ -3,7 +3,8 @@
 A check never looks at an object the student made. Whatever a student's function returns is
 converted, inside the student's kernel, to plain data: ``None``, ``bool``, ``int``, ``float``,
 ``complex``, ``str``, lists, tuples, dicts with string keys and numeric numpy arrays (bool, int64,
-float64, complex128). The grader decodes that data strictly, in its own process, so an object that
+float64, complex128), nested as deep as 20 levels (a namedtuple arrives as a tuple, a dataclass as
+a dict of its fields). The grader decodes that data strictly, in its own process, so an object that
 claims to equal everything, a numpy subclass, or a patched ``numpy.allclose`` in the student's
 kernel has nothing to work with: the comparison runs on numbers the grader parsed itself.
 
@@ -17,7 +18,8 @@ import base64
 import json
 import math
 import numbers
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, fields, is_dataclass
 from typing import Any
 
 import numpy as np
@@ -43,6 +45,30 @@ def clip(text: str, limit: int = 200) -> str:
     """At most ``limit`` characters of ``text`` (names and messages from a submission are unbounded)."""
     text = str(text)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+_UNPRINTABLE = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u200b-\u200f\u202a-\u202e\u2066-\u2069\ufeff\ud800-\udfff]")
+
+
+def printable(text: str, limit: int | None = None) -> str:
+    """``text`` safe to print, write as UTF-8 and show: control characters (ANSI escapes), lone
+    surrogates and bidirectional overrides become ``\\xNN`` / ``\\uNNNN`` escapes; newlines and tabs stay."""
+    text = str(text) if limit is None else clip(text, limit)
+    return _UNPRINTABLE.sub(lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 0x100 else f"\\u{ord(m.group()):04x}", text)
+
+
+def describe(value: Any) -> str:
+    """What a decoded value is, in a few words: 'an array of shape (2, 3)', 'a list of 4 items'."""
+    if value is None:
+        return "None"
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {value.shape} ({value.dtype})"
+    if isinstance(value, (list, tuple)):
+        return f"a {type(value).__name__} of {len(value)} item{'s' if len(value) != 1 else ''}"
+    if isinstance(value, dict):
+        keys = ", ".join(repr(k) for k in list(value)[:5]) + (", ..." if len(value) > 5 else "")
+        return f"a dict with keys {keys}" if value else "an empty dict"
+    return f"{'an' if type(value).__name__[0] in 'aeiou' else 'a'} {type(value).__name__} ({clip(repr(value), 40)})"
 
 
 def _describe(obj: Any) -> str:
@@ -75,6 +101,8 @@ def encode(obj: Any, *, _depth: int = 0) -> Any:
         if not all(type(key) is str for key in obj):
             raise WireError("a dict with non-string keys")
         return {"dict": {key: encode(value, _depth=_depth + 1) for key, value in obj.items()}}
+    if is_dataclass(obj) and not isinstance(obj, type):  # a result object: its fields, as a dict
+        return {"dict": {f.name: encode(getattr(obj, f.name), _depth=_depth + 1) for f in fields(obj)}}
     if isinstance(obj, numbers.Number) and not isinstance(obj, np.ndarray):
         # Fractions, Decimals, sympy numbers... but only if they really convert to a float.
         try:
@@ -100,11 +128,11 @@ def encode(obj: Any, *, _depth: int = 0) -> Any:
 _DTYPES_BY_STR = {np.dtype(t).str: np.dtype(t) for t in _ARRAY_DTYPES.values()}
 
 
-def decode(data: Any, *, allow_expr: bool = False, writable: bool = False, _depth: int = 0) -> Any:
+def decode(data: Any, *, allow_expr: bool = False, writable: bool = True, _depth: int = 0) -> Any:
     """JSON structure -> plain data, validating every level. Raises :class:`WireError`.
 
-    Arrays come back as fresh ``numpy.ndarray`` of a whitelisted dtype (read-only unless
-    ``writable``: a student's function may change its arguments in place); numbers as
+    Arrays come back as fresh, writable ``numpy.ndarray`` of a whitelisted dtype (a check may
+    change a returned array in place; ``writable=False`` makes them read-only); numbers as
     Python ``int``/``float``/``complex``. Expressions are returned as :class:`Expr` only when
     ``allow_expr`` (the kernel side evaluates them); results from a student never contain them.
     """

@@ -1,18 +1,22 @@
 """One submission graded in its own process: pytest runs the instructor's checks.
 
-``python -m course.grading.worker REQUEST.json FD`` is started by :func:`course.grading.grader.grade`.
-It writes the grade cells of the source as pytest modules and imports them (pytest's collection)
-*before* the submission runs, so nothing the submission does can change a check. The session
-fixture ``student`` executes the submission in a sandboxed kernel; each check's outcome is written
-as a JSON line on file descriptor FD, which the kernel does not inherit. The parent process enforces
-the whole-notebook time limit and keeps every line written before it had to stop this process.
+``python -I -B -m course.grading.worker REQUEST.json FD`` is started by
+:func:`course.grading.grader.grade`. It makes itself non-dumpable and a child subreaper, reads and
+deletes the request, takes a sandbox uid when it runs as root, and starts the submission's kernel
+(which boots meanwhile). It writes the grade cells as pytest modules and imports them (pytest's
+collection), then deletes them, all *before* the submission runs. The session fixture ``student``
+executes the submission in the kernel; each check's outcome is written as a JSON line on file
+descriptor FD, which the kernel does not inherit. A kernel that never starts is reported as a
+``failure`` event: the grader then says "could not grade", never gives a score. The parent process
+enforces the whole-notebook time limit and keeps every line written before it had to stop this one.
 """
 
 from __future__ import annotations
 
-import ctypes
 import json
+import linecache
 import os
+import resource
 import shutil
 import signal
 import sys
@@ -22,35 +26,86 @@ from pathlib import Path
 
 import pytest
 
-from .kernel import KernelSession, RemoteStudent, Submission
+from . import isolation as iso
+from .kernel import KernelSession, KernelStartError, RemoteStudent, Submission
 from .student import failure_reason
+
+#: the worker's own address-space cap: what a submission returns cannot make it grow past this.
+WORKER_MEMORY = 3 * 2**30
+SCRATCH_BYTES = 1 << 30
+SANDBOX_PROCESSES = 256
+
+
+class Sandbox:
+    """The per-submission resources: a sandbox uid (root), a grader-only folder, the scratch folder."""
+
+    def __init__(self, request: dict) -> None:
+        self.plan = iso.Plan.from_json(request["plan"])
+        self.uid = self.gid = None
+        if self.plan.own_user:
+            self.uid, self.gid, self._lock = iso.acquire_uid(self.plan)
+        self.base = Path(tempfile.mkdtemp(prefix="course-grade-"))  # 0700, the grader's
+        self.scratch = self.base / "scratch"
+        self.scratch.mkdir()
+        if self.plan.root and self.plan.namespaces:
+            self._scratch_in_memory()
+        for sub in ("tmp", "shm"):
+            (self.scratch / sub).mkdir(exist_ok=True)
+        for path in (self.scratch, self.scratch / "tmp", self.scratch / "shm"):
+            if self.uid is not None:
+                os.chown(path, self.uid, self.gid)
+            path.chmod(0o700)
+        (self.base / "stage").mkdir()
+        self.setup = {
+            "plan": self.plan.to_json(), "uid": self.uid, "gid": self.gid, "scratch": str(self.scratch),
+            "stage": str(self.base / "stage"), "reveal": iso.needed_paths() if self.uid is not None else [],
+            "hide": sorted(set(request.get("hide", [])) | {str(self.base)}),
+            "memory": int(request["memory"]), "file_size": 1 << 30, "nproc": SANDBOX_PROCESSES,
+        }
+
+    def _scratch_in_memory(self) -> None:
+        """A size-capped tmpfs as scratch, in this process's own mount namespace: it vanishes with
+        this process, whatever the submission wrote."""
+        try:
+            iso.unshare(iso.CLONE_NEWNS)
+            iso.mount(None, "/", None, iso.MS_REC | iso.MS_PRIVATE)
+            iso.mount("tmpfs", str(self.scratch), "tmpfs", iso.MS_NOSUID | iso.MS_NODEV, f"size={SCRATCH_BYTES},mode=700")
+        except iso.IsolationError:
+            pass  # a folder on disk, removed afterwards
+
+    def close(self) -> None:
+        """Nothing of the submission survives: its processes, its files."""
+        _kill_descendants()
+        if self.uid is not None:
+            iso.kill_user(self.uid, self.gid)
+            if not self.plan.namespaces:
+                iso.sweep_files(self.uid)
+        shutil.rmtree(self.base, ignore_errors=True)
 
 
 class GradingPlugin:
-    def __init__(self, request: dict, modules: dict[str, str], emit) -> None:
-        self.request, self.modules, self.emit = request, modules, emit
+    def __init__(self, request: dict, modules: dict[str, str], emit, sandbox: Sandbox, folder: Path) -> None:
+        self.request, self.modules, self.emit, self.sandbox, self.folder = request, modules, emit, sandbox, folder
+        self.session = KernelSession(sandbox.setup, str(sandbox.base), on_start=lambda pid: emit(event="kernel", pid=pid))
+        self.session.launch()  # boots while pytest collects the checks
+        self.remote: RemoteStudent | None = None
+        self.failed = False
 
     @pytest.fixture(scope="session")
     def student(self):
         r = self.request
-        workdir = tempfile.mkdtemp(prefix="course-kernel-")
-        session = KernelSession(workdir, r["memory"], on_start=lambda pid: self.emit(event="kernel", pid=pid))
         deadline = time.monotonic() + r["timeout"]
-        try:
-            session.start()
-        except Exception as exc:  # noqa: BLE001
-            self.emit(event="note", text=f"the grader could not start a kernel: {exc}")
-            raise
-        submission = Submission(session, [tuple(c) for c in r["cells"]], r["cell_timeout"], deadline)
+        self.session.start(launched=True)
+        submission = Submission(self.session, r["cells"], r["cell_timeout"], deadline)
         for run in submission.run():
             if run.status != "ok":
-                self.emit(event="cell", index=run.index, status=run.status, reason=run.reason, seconds=run.seconds)
+                self.emit(event="cell", index=run.index, grade_id=run.grade_id, status=run.status,
+                          reason=run.reason, seconds=run.seconds, line=run.line)
+        self.remote = RemoteStudent(submission, r["cell_timeout"])
         try:
-            yield RemoteStudent(submission, r["cell_timeout"])
+            yield self.remote
         finally:
-            session.kill()
-            _kill_descendants()
-            shutil.rmtree(workdir, ignore_errors=True)
+            self.session.kill()
 
     def pytest_collection_modifyitems(self, items) -> None:
         tests: dict[str, list[str]] = {}
@@ -58,31 +113,42 @@ class GradingPlugin:
             tests.setdefault(self.modules[Path(item.module.__file__).stem], []).append(item.name)
         self.emit(event="collected", tests=tests)
 
+    def pytest_collection_finish(self, session) -> None:
+        """The checks are imported: keep their lines for the reasons, and delete their files before
+        any submission code runs."""
+        for path in self.folder.glob("*.py"):
+            linecache.updatecache(str(path))
+        shutil.rmtree(self.folder, ignore_errors=True)
+
     def pytest_collectreport(self, report) -> None:
         if report.failed:
             module = Path(str(report.fspath)).stem
             self.emit(event="collect-error", grade_id=self.modules.get(module, module), reason=str(report.longrepr)[-800:])
 
+    def pytest_runtest_setup(self, item) -> None:
+        if self.remote is not None:
+            self.remote._call_timeout = self._timeout(item)
+
+    def _timeout(self, item) -> float:
+        grade_id = self.modules[Path(item.module.__file__).stem]
+        return float(self.request["timeouts"].get(grade_id, {}).get(item.name) or self.request["cell_timeout"])
+
     @pytest.hookimpl(hookwrapper=True)
     def pytest_runtest_makereport(self, item, call):
         outcome = yield
         report = outcome.get_result()
+        if call.excinfo is not None and call.excinfo.errisinstance(KernelStartError):
+            if not self.failed:
+                self.failed = True
+                self.emit(event="failure", reason=str(call.excinfo.value))
+            item.session.shouldstop = "could not grade"
+            return
         if report.when == "call" or (report.when == "setup" and report.failed):
             grade_id = self.modules[Path(item.module.__file__).stem]
-            reason = failure_reason(call.excinfo.value) if call.excinfo is not None else ""
+            reason = failure_reason(call.excinfo.value, self.remote) if call.excinfo is not None else ""
             self.emit(event="test", grade_id=grade_id, test=item.name, passed=report.passed, reason=reason)
-
-
-def _not_dumpable_and_subreaper() -> None:
-    """Keep the submission's kernel out of this process's /proc entries (fds, memory, environ),
-    and adopt whatever it leaves behind (a child that called setsid escapes the kernel's process
-    group, but is re-parented here and killed by :func:`_kill_descendants`)."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-    except OSError:
-        return
-    libc.prctl(4, 0, 0, 0, 0)  # PR_SET_DUMPABLE 0
-    libc.prctl(36, 1, 0, 0, 0)  # PR_SET_CHILD_SUBREAPER 1
+            if self.remote is not None:
+                self.remote._last = None
 
 
 def _kill_descendants() -> None:
@@ -115,7 +181,10 @@ def _kill_descendants() -> None:
 
 
 def main(argv: list[str]) -> int:
-    _not_dumpable_and_subreaper()
+    iso.not_dumpable()
+    iso.subreaper()
+    # soft limit only: the kernel launched from here sets its own (higher) cap
+    resource.setrlimit(resource.RLIMIT_AS, (WORKER_MEMORY, resource.getrlimit(resource.RLIMIT_AS)[1]))
     request_file = Path(argv[1])
     request = json.loads(request_file.read_text())
     request_file.unlink()  # the hidden checks are in it: gone before the submission runs
@@ -125,20 +194,29 @@ def main(argv: list[str]) -> int:
         channel.write(json.dumps(event) + "\n")
         channel.flush()
 
-    folder = Path(tempfile.mkdtemp(prefix="course-checks-"))
+    sandbox = Sandbox(request)
+    folder = sandbox.base / "checks"
+    folder.mkdir()
     (folder / "pytest.ini").write_text("[pytest]\n")
     modules = {}
     for number, (grade_id, source) in enumerate(request["tests"]):
         module = f"test_{number:02d}_{grade_id.replace('-', '_')}"
         (folder / f"{module}.py").write_text(source + "\n")
         modules[module] = grade_id
-    plugin = GradingPlugin(request, modules, emit)
     args = [str(folder), "-q", "-c", str(folder / "pytest.ini"), "--rootdir", str(folder), "-p", "no:cacheprovider",
-            "-p", "no:randomly", "-W", "ignore", "--import-mode=importlib", "--continue-on-collection-errors"]
+            "-p", "no:randomly", "-W", "ignore", "--import-mode=importlib", "--continue-on-collection-errors",
+            "--assert=plain"]
     try:
+        plugin = GradingPlugin(request, modules, emit, sandbox, folder)
         code = pytest.main(args, plugins=[plugin])
+        failed = plugin.failed
+    except KernelStartError as exc:
+        emit(event="failure", reason=str(exc))
+        failed, code = True, 3
     finally:
-        shutil.rmtree(folder, ignore_errors=True)
+        sandbox.close()
+    if failed:
+        return 3
     emit(event="done", pytest_exit=int(code))
     return 0
 

@@ -3,16 +3,19 @@ Gradescope results.json, exit statuses, the student's self-check, and the merge 
 
 from __future__ import annotations
 
+import csv
 import json
+import os
 import subprocess
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
 import nbformat
 import pytest
 
-from course import release
+from course.grading import format as fmt
 from course.grading import grader
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -53,15 +56,31 @@ def _cli(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "course", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
+SCHEMA = json.loads((Path(__file__).parent / "gradescope_results.schema.json").read_text())
+
+
+def valid_results(results: dict) -> bool:
+    """Whether ``results`` is a result by Gradescope's specification (gradescope_results.schema.json)."""
+    import jsonschema
+
+    return jsonschema.Draft202012Validator(SCHEMA).is_valid(results)
+
+
 def test_cli_writes_gradescope_results(warmup, tmp_path):
     solutions, exercises = warmup
     out = tmp_path / "results.json"
     done = _cli("grade", exercises / "warmup.ipynb", "--source", solutions, "--json", out)
     assert done.returncode == 0, done.stderr
     results = json.loads(out.read_text())
+    assert valid_results(results), results
     assert results["score"] == 0
-    assert [(t["name"], t["score"], t["max_score"]) for t in results["tests"]] == [("centroid_tests", 0, 2), ("rotation_tests", 0, 3)]
+    scored = [(t["name"], t["score"], t["max_score"], t["visibility"]) for t in results["tests"] if "score" in t]
+    assert scored == [("centroid_tests (all checks must pass)", 0, 2, "after_published"),
+                      ("rotation_tests (all checks must pass)", 0, 3, "after_published")]
+    visible = [t["name"] for t in results["tests"] if t["visibility"] == "visible"]
+    assert visible == ["centroid_tests: test_centroid_of_a_cube", "rotation_tests: test_quarter_turn"]
     assert all("NotImplementedError" in t["output"] for t in results["tests"])
+    assert "test_centroid_random" not in " ".join(t["output"] + t["name"] for t in results["tests"] if t["visibility"] == "visible")
 
 
 def test_self_check_runs_only_the_visible_checks(warmup, tmp_path):
@@ -98,10 +117,12 @@ def test_a_folder_is_graded_into_one_gradebook(warmup, tmp_path):
     book = tmp_path / "grades.csv"
     done = _cli("grade", folder, "--source", solutions, "--gradebook", book, "--jobs", "2")
     assert done.returncode == 0, done.stdout + done.stderr
-    rows = book.read_text().splitlines()
-    assert rows[0].startswith("submission,exercise,centroid_tests,rotation_tests,total,max")
-    totals = sorted(line.split(",")[4] for line in rows[1:])
-    assert totals == ["0.0", "5.0"]
+    rows = {row["student"]: row for row in csv.DictReader(open(book))}
+    assert sorted(rows) == ["alice", "bob"]  # the student is the folder's name
+    assert (rows["alice"]["total"], rows["bob"]["total"]) == ("5.0", "0.0")
+    assert all(row["status"] == "graded" and row["max"] == "5.0" for row in rows.values())
+    assert all(datetime.fromisoformat(row["graded_at"]) and float(row["seconds"]) > 0 for row in rows.values())
+    assert "NotImplementedError" in rows["bob"]["problems"]
 
 
 def _cell(source, gid=None, **flags):
@@ -124,22 +145,26 @@ def test_program_takes_locked_cells_from_the_source_and_restores_deleted_cells()
         _cell("def test_f(student): pass", "f_tests", grade=True, locked=True, points=1),
         _cell("def g():\n    return 3", "g_answer", solution=True),
     ])
-    code = [c for _, c in grader.program(submission, source)]
+    cells, remarks = grader.program(submission, source)
+    code = [c for _, _, c in cells]
     assert code == [
         "print('mine')",
         "import numpy as np",
         "def f():\n    # YOUR CODE HERE\n    raise NotImplementedError()",
         "def g():\n    return 3",
     ]
+    assert [g for _, g, _ in cells] == [None, "setup", "f_answer", "g_answer"]
+    assert list(remarks) == ["f_tests"]  # a test cell holding other code: not run, but said
 
 
-def test_a_broken_grade_cell_costs_only_its_question(warmup, tmp_path):
-    """An instructor's typo in one grade cell: that question reports it, the others are graded."""
+def test_a_grade_cell_that_fails_to_load_costs_only_its_question(warmup, tmp_path):
+    """An instructor's grade cell that fails when imported (a missing module): that question
+    reports it, the others are graded."""
     solutions, _ = warmup
     source = nbformat.read(solutions / "warmup.ipynb", as_version=4)
     for cell in source.cells:
-        if (release.nbgrader_metadata(cell) or {}).get("grade_id") == "centroid_tests":
-            cell.source = "def test_typo(student:\n    pass"
+        if (fmt.nbgrader_metadata(cell) or {}).get("grade_id") == "centroid_tests":
+            cell.source = "import no_such_module_here\n\ndef test_centroid(student):\n    pass"
     (tmp_path / "src").mkdir()
     nbformat.write(source, tmp_path / "src" / "warmup.ipynb")
     report = grader.grade(solutions / "warmup.ipynb", source_dir=tmp_path / "src")
@@ -148,31 +173,48 @@ def test_a_broken_grade_cell_costs_only_its_question(warmup, tmp_path):
     assert by_id["centroid_tests"].points == 0 and "could not be loaded" in by_id["centroid_tests"].problem
 
 
+def test_a_grade_cell_that_does_not_parse_is_refused_before_grading(warmup, tmp_path):
+    solutions, _ = warmup
+    source = nbformat.read(solutions / "warmup.ipynb", as_version=4)
+    for cell in source.cells:
+        if (fmt.nbgrader_metadata(cell) or {}).get("grade_id") == "centroid_tests":
+            cell.source = "def test_typo(student:\n    pass"
+    (tmp_path / "src").mkdir()
+    nbformat.write(source, tmp_path / "src" / "warmup.ipynb")
+    with pytest.raises(grader.GradingError, match=r"centroid_tests.*does not parse \(line 1"):
+        grader.grade(solutions / "warmup.ipynb", source_dir=tmp_path / "src")
+
+
 def test_processes_a_submission_leaves_behind_are_killed(warmup, tmp_path):
     """A daemon started with a double fork and setsid escapes the kernel's process group."""
     solutions, exercises = warmup
-    marker = tmp_path / "daemon.pid"
+    marker = f"course-daemon-{os.getpid()}-{time.monotonic_ns()}"
     nb = nbformat.read(solutions / "warmup.ipynb", as_version=4)
     for cell in nb.cells:
-        if (release.nbgrader_metadata(cell) or {}).get("grade_id") == "centroid_answer":
+        if (fmt.nbgrader_metadata(cell) or {}).get("grade_id") == "centroid_answer":
             cell.source += (
-                "\nimport os, time\nif os.fork() == 0:\n    os.setsid()\n    if os.fork() == 0:\n"
-                f"        open({str(marker)!r}, 'w').write(str(os.getpid()))\n        time.sleep(300)\n    os._exit(0)\n"
+                "\nimport os, sys\nif os.fork() == 0:\n    os.setsid()\n    if os.fork() == 0:\n"
+                f"        os.execv(sys.executable, [sys.executable, '-c', 'import time; time.sleep(300)', {marker!r}])\n"
+                "    os._exit(0)\n"
             )
     path = tmp_path / "warmup.ipynb"
     nbformat.write(nb, path)
     report = grader.grade(path, source_dir=solutions)
     assert report.score == report.max_score, report.text()
-    pid = int(marker.read_text())
     deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and _alive(pid):
+    while time.monotonic() < deadline and _with_argument(marker):
         time.sleep(0.2)
-    assert not _alive(pid), f"the daemon {pid} outlived grading"
+    assert not _with_argument(marker), "the daemon outlived grading"
 
 
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as handle:
-            return handle.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
+def _with_argument(marker: str) -> list[int]:
+    """Live processes with ``marker`` in their command line."""
+    found = []
+    for entry in os.listdir("/proc"):
+        try:
+            if entry.isdigit() and marker.encode() in Path(f"/proc/{entry}/cmdline").read_bytes():
+                if Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+                    found.append(int(entry))
+        except OSError:
+            continue
+    return found

@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import shutil
 import time
 
 import nbformat
 import pytest
 
-from course import release
+from course.grading import format as fmt
 from course.grading import grader
 
 CELL_TIMEOUT, NOTEBOOK_TIMEOUT = 4.0, 60.0
@@ -35,7 +34,9 @@ CASES = {
     "segfault": ("import ctypes\ndef centroid(points):\n    return ctypes.string_at(0)", "kernel died"),
     "sigkill_self": ("import os, signal\nos.kill(os.getpid(), signal.SIGKILL)", "no `centroid`"),
     "huge_allocation": ("import numpy as np\nhoard = np.ones(10**11)", "no `centroid`"),
-    "growing_allocation": ("import numpy as np\ndef centroid(points):\n    hoard = []\n    while True:\n        hoard.append(np.ones(10**7))", "MemoryError"),
+    # np.empty reserves address space without touching it: the cap fires at once, however loaded the
+    # machine (filling 2 GiB with np.ones took longer than the 4 s call limit on a busy machine).
+    "growing_allocation": ("import numpy as np\ndef centroid(points):\n    hoard = []\n    while True:\n        hoard.append(np.empty(10**8))", "MemoryError"),
     "megabytes_of_output": ("def centroid(points):\n    return points.sum(axis=0)\nprint('x' * 20_000_000)\nfor i in range(100_000):\n    print(i)", "wrong"),
     "output_in_function": ("def centroid(points):\n    print('y' * 20_000_000)\n    return None", "None"),
     "always_equal_object": (
@@ -64,8 +65,8 @@ CASES = {
         "if not os.path.exists('died-once'):  # the kernel's folder outlives a restart\n"
         "    open('died-once', 'w').close()\n    threading.Thread(target=_later, daemon=True).start()\n"
         "def centroid(points):\n    time.sleep(2.0)\n    return points.mean(axis=0)", "kernel died"),
-    "deletes_the_sources": (
-        "import os, shutil\nshutil.rmtree(os.environ['COURSE_TEST_SOURCES'], ignore_errors=True)\n"
+    "deletes_the_sources": (  # SOURCES: replaced by the path of the class's sources
+        "import shutil\nshutil.rmtree(SOURCES, ignore_errors=True)\n"
         "def centroid(points):\n    return points.max(axis=0)", "wrong"),
     "forges_results_through_proc": (
         "import os, json\nline = json.dumps({'event': 'test', 'grade_id': 'centroid_tests', 'test': 'test_centroid_of_a_cube', 'passed': True})\n"
@@ -82,7 +83,7 @@ CASES = {
 def _submission(exercise_nb, centroid_code: str | None):
     nb = nbformat.from_dict(json.loads(nbformat.writes(exercise_nb)))
     for cell in nb.cells:
-        meta = release.nbgrader_metadata(cell) or {}
+        meta = fmt.nbgrader_metadata(cell) or {}
         if meta.get("grade_id") == "centroid_answer":
             cell.source = centroid_code
         if meta.get("grade_id") == "rotation_answer":
@@ -96,18 +97,18 @@ def _structural_cases(exercise_nb):
     out = {}
     nb = _submission(exercise_nb, "def centroid(points):\n    return points.min(axis=0)")
     out["deleted_test_cells"] = nbformat.from_dict(json.loads(nbformat.writes(nb)))
-    out["deleted_test_cells"].cells = [c for c in nb.cells if not release.is_grade(c)]
+    out["deleted_test_cells"].cells = [c for c in nb.cells if not fmt.is_autograded(c)]
     edited = nbformat.from_dict(json.loads(nbformat.writes(nb)))
     for cell in edited.cells:
-        if release.is_grade(cell):
+        if fmt.is_autograded(cell):
             cell.source = "def test_nothing(student):\n    pass\nrun_tests = lambda: None"
     out["edited_test_cells"] = edited
     deleted = nbformat.from_dict(json.loads(nbformat.writes(nb)))
-    deleted.cells = [c for c in nb.cells if (release.nbgrader_metadata(c) or {}).get("grade_id") != "centroid_answer"]
+    deleted.cells = [c for c in nb.cells if (fmt.nbgrader_metadata(c) or {}).get("grade_id") != "centroid_answer"]
     out["deleted_answer_cell"] = deleted
     locked = nbformat.from_dict(json.loads(nbformat.writes(nb)))
     for cell in locked.cells:
-        if (release.nbgrader_metadata(cell) or {}).get("grade_id") == "setup":
+        if (fmt.nbgrader_metadata(cell) or {}).get("grade_id") == "setup":
             cell.source = "import numpy as np\nnp.testing.assert_allclose = lambda *a, **k: None"
     locked.cells.insert(0, nbformat.v4.new_code_cell("raise ValueError('an extra first cell that fails')"))
     out["edited_locked_cell_and_failing_first_cell"] = locked
@@ -119,18 +120,17 @@ def graded(warmup, tmp_path_factory):
     solutions, exercises = warmup
     exercise_nb = nbformat.read(exercises / "warmup.ipynb", as_version=4)
     folder = tmp_path_factory.mktemp("class")
-    submissions = {name: _submission(exercise_nb, code) for name, (code, _) in CASES.items()}
+    sources = tmp_path_factory.mktemp("doomed") / "solutions"
+    submissions = {name: _submission(exercise_nb, code.replace("SOURCES", repr(str(sources)))) for name, (code, _) in CASES.items()}
     submissions.update(_structural_cases(exercise_nb))
     paths = []
     for name, nb in submissions.items():
         path = folder / f"{name}.ipynb"
         nbformat.write(nb, path)
         paths.append(path)
-    # A copy of the sources that one submission deletes (it learns where from the environment):
-    # the rest of the class must still be graded against them.
-    sources = tmp_path_factory.mktemp("doomed") / "solutions"
+    # A copy of the sources that one submission tries to delete: the rest of the class must still
+    # be graded against them (and they are still there: the kernel cannot even see them).
     shutil.copytree(solutions, sources)
-    os.environ["COURSE_TEST_SOURCES"] = str(sources)
     paths.sort(key=lambda p: p.stem != "deletes_the_sources")  # graded first
     started = time.monotonic()
     results = grader.grade_many(paths, jobs=2, source_dir=sources, exercise="warmup",

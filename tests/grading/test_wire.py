@@ -19,7 +19,7 @@ def test_round_trip(value):
     back = wire.loads(wire.dumps(value))
     if isinstance(value, np.ndarray):
         assert type(back) is np.ndarray and back.shape == value.shape
-        assert np.array_equal(back, value) and not back.flags.writeable
+        assert np.array_equal(back, value) and back.flags.writeable  # a check may edit a result in place
     elif isinstance(value, np.generic):
         assert back == value.item() and type(back) is type(value.item())
     else:
