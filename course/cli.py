@@ -27,7 +27,7 @@ class _Stop(Exception):
 
 
 def _say(args, message: str) -> None:
-    from .grading.wire import printable
+    from .grading.text import printable
 
     print(f"course {args.command}: {printable(message)}", file=sys.stderr)
 

@@ -18,25 +18,22 @@ functions under pytest in its own process, against the submission executed in a 
 The format is :mod:`course.grading.format`; releasing exercises :mod:`course.grading.release`.
 """
 
-from .checks import as_numeric, assert_close, assert_raises, assert_rotation, assert_shape, assert_true, check
-from .student import CheckError, KernelDied, LocalStudent, Student, StudentError, StudentTimeout, run_tests
-from .wire import Expr, WireError
+from importlib import import_module
 
-__all__ = [
-    "CheckError",
-    "Expr",
-    "KernelDied",
-    "LocalStudent",
-    "Student",
-    "StudentError",
-    "StudentTimeout",
-    "WireError",
-    "as_numeric",
-    "assert_close",
-    "assert_raises",
-    "assert_rotation",
-    "assert_shape",
-    "assert_true",
-    "check",
-    "run_tests",
-]
+_EXPORTS = {
+    "check": "checks", "as_numeric": "checks", "assert_close": "checks", "assert_raises": "checks",
+    "assert_rotation": "checks", "assert_shape": "checks", "assert_true": "checks",
+    "CheckError": "student", "KernelDied": "student", "LocalStudent": "student", "Student": "student",
+    "StudentError": "student", "StudentTimeout": "student", "run_tests": "student",
+    "Expr": "wire", "WireError": "wire",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    """The grade cells' API, imported on first use (the grader's command line needs none of numpy)."""
+    if name in _EXPORTS:
+        value = getattr(import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

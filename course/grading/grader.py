@@ -33,7 +33,7 @@ from pathlib import Path
 from .. import checkout
 from . import format as fmt
 from . import isolation
-from .wire import printable
+from .text import printable
 
 DEFAULT_CELL_TIMEOUT = 30.0
 DEFAULT_TIMEOUT = 300.0
@@ -485,21 +485,18 @@ def _run_worker(request: dict, limit: float, notes: list[str]) -> tuple[list[dic
         )
         os.close(write_end)
         events: list[dict] = []
-        reader = threading.Thread(target=_read_events, args=(read_end, events), daemon=True)
+        finished = threading.Event()  # the worker wrote its last event ("done" or "failure")
+        reader = threading.Thread(target=_read_events, args=(read_end, events, finished), daemon=True)
         reader.start()
-        stopped = False
-        try:
-            proc.wait(timeout=limit)
-        except subprocess.TimeoutExpired:
-            stopped = True
+        stopped = not finished.wait(timeout=limit)
+        if stopped:
             notes.append(f"grading stopped: the whole-notebook time limit of {request['timeout']:g} s was exceeded")
-        finally:
-            for pid in [proc.pid] + [e["pid"] for e in events if e.get("event") == "kernel" and e.get("pid")]:
-                try:
-                    os.killpg(pid, signal.SIGKILL)
-                except (ProcessLookupError, PermissionError):
-                    pass
-            proc.wait()
+        kernels = [e["pid"] for e in events if e.get("event") == "kernel" and e.get("pid")]
+        if any(e.get("event") == "done" for e in events):
+            # The grade is complete; the worker cleans up after itself, and is reaped meanwhile.
+            threading.Thread(target=_reap, args=(proc, kernels, 60.0), daemon=True).start()
+        else:
+            _reap(proc, kernels, 0.0 if stopped else 30.0)
             reader.join(timeout=5)
         log.seek(0)
         tail = log.read()[-1500:].decode(errors="replace")
@@ -507,14 +504,28 @@ def _run_worker(request: dict, limit: float, notes: list[str]) -> tuple[list[dic
         failure = next((e.get("reason", "") for e in events if e.get("event") == "failure"), None)
         if failure is not None:
             return [], printable(failure, 1000)
-        if not stopped and proc.returncode != 0:
+        done = next((i for i, e in enumerate(events) if e.get("event") == "done"), None)
+        if done is None and not stopped:
             # The worker did not finish by itself: nothing it (or anything else) wrote can be trusted.
             return [], printable(f"the grader's worker failed (exit {proc.returncode}): {tail.strip()[-800:]}", 1000)
-        done = next((i for i, e in enumerate(events) if e.get("event") == "done"), None)
         return (events if done is None else events[: done + 1]), None  # nothing counts after the worker's end
 
 
-def _read_events(fd: int, events: list[dict]) -> None:
+def _reap(proc: subprocess.Popen, kernels: list[int], grace: float) -> None:
+    """Wait up to ``grace`` seconds for the worker to end, then kill it and its kernels' groups."""
+    try:
+        proc.wait(timeout=grace)
+    except subprocess.TimeoutExpired:
+        pass
+    for pid in [proc.pid, *kernels]:
+        try:
+            os.killpg(pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+    proc.wait()
+
+
+def _read_events(fd: int, events: list[dict], finished: threading.Event) -> None:
     with os.fdopen(fd, "r", errors="replace") as stream:
         for line in stream:
             try:
@@ -523,6 +534,9 @@ def _read_events(fd: int, events: list[dict]) -> None:
                 continue
             if isinstance(event, dict):
                 events.append(event)
+                if event.get("event") in ("done", "failure"):
+                    finished.set()
+    finished.set()  # the worker closed its end: it ended
 
 
 def grade_many(paths: list[Path], *, jobs: int | None = None, plan: isolation.Plan | None = None,

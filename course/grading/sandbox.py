@@ -15,7 +15,9 @@ As the grader's user (root on Gradescope and in CI), before any submission code 
    mount becomes read-only;
 3. switches to the sandbox user (root only), drops every capability, sets ``no_new_privs``, caps
    the address space, file sizes and (with its own uid) the number of processes, no core dumps;
-4. starts ipykernel. Its stdout/stderr are /dev/null: the set-up's own errors go to the log the
+4. imports the libraries every exercise uses (``preload``: numpy, matplotlib), as the sandbox
+   user, while the worker collects the checks;
+5. starts ipykernel. Its stdout/stderr are /dev/null: the set-up's own errors go to the log the
    worker reads when a kernel fails to start.
 """
 
@@ -214,6 +216,11 @@ def _prepare() -> None:
     _become_the_sandbox_user(setup)
     apply_limits(setup)
     sys.argv = [sys.argv[0], *argv]
+    for module in setup.get("preload", []):  # libraries every exercise imports: loaded while the grader collects
+        try:
+            __import__(module)
+        except Exception:  # noqa: BLE001 - the submission will say so if it needs it
+            pass
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
     os.dup2(devnull, 2)

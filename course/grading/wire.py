@@ -18,11 +18,12 @@ import base64
 import json
 import math
 import numbers
-import re
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any
 
 import numpy as np
+
+from .text import clip, printable  # noqa: F401 - re-exported: the wire's texts are clipped
 
 #: numpy dtypes that may cross the wire, by kind: everything else is converted to one of these.
 _ARRAY_DTYPES = {"b": np.bool_, "i": np.int64, "u": np.int64, "f": np.float64, "c": np.complex128}
@@ -39,22 +40,6 @@ class Expr:
     """A Python expression evaluated in the student's notebook namespace, e.g. ``Expr("np.sin")``."""
 
     source: str
-
-
-def clip(text: str, limit: int = 200) -> str:
-    """At most ``limit`` characters of ``text`` (names and messages from a submission are unbounded)."""
-    text = str(text)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-_UNPRINTABLE = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u200b-\u200f\u202a-\u202e\u2066-\u2069\ufeff\ud800-\udfff]")
-
-
-def printable(text: str, limit: int | None = None) -> str:
-    """``text`` safe to print, write as UTF-8 and show: control characters (ANSI escapes), lone
-    surrogates and bidirectional overrides become ``\\xNN`` / ``\\uNNNN`` escapes; newlines and tabs stay."""
-    text = str(text) if limit is None else clip(text, limit)
-    return _UNPRINTABLE.sub(lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 0x100 else f"\\u{ord(m.group()):04x}", text)
 
 
 def describe(value: Any) -> str:

@@ -24,16 +24,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import pytest
-
 from . import isolation as iso
 from .kernel import KernelSession, KernelStartError, RemoteStudent, Submission
-from .student import failure_reason
 
 #: the worker's own address-space cap: what a submission returns cannot make it grow past this.
 WORKER_MEMORY = 3 * 2**30
 SCRATCH_BYTES = 1 << 30
 SANDBOX_PROCESSES = 256
+PRELOAD = ["numpy", "matplotlib.pyplot"]  # every exercise imports them
 
 
 class Sandbox:
@@ -61,6 +59,7 @@ class Sandbox:
             "stage": str(self.base / "stage"), "reveal": iso.needed_paths() if self.uid is not None else [],
             "hide": sorted(set(request.get("hide", [])) | {str(self.base)}),
             "memory": int(request["memory"]), "file_size": 1 << 30, "nproc": SANDBOX_PROCESSES,
+            "preload": PRELOAD,
         }
 
     def _scratch_in_memory(self) -> None:
@@ -84,18 +83,18 @@ class Sandbox:
 
 
 class GradingPlugin:
-    def __init__(self, request: dict, modules: dict[str, str], emit, sandbox: Sandbox, folder: Path) -> None:
-        self.request, self.modules, self.emit, self.sandbox, self.folder = request, modules, emit, sandbox, folder
-        self.session = KernelSession(sandbox.setup, str(sandbox.base), on_start=lambda pid: emit(event="kernel", pid=pid))
-        self.session.launch()  # boots while pytest collects the checks
+    """The pytest plugin: the ``student`` fixture (the submission, run in ``session``), collection
+    of the checks, and one event per check. Made by :func:`plugin` once pytest is imported."""
+
+    def __init__(self, request: dict, modules: dict[str, str], emit, session: KernelSession, folder: Path) -> None:
+        self.request, self.modules, self.emit, self.session, self.folder = request, modules, emit, session, folder
         self.remote: RemoteStudent | None = None
         self.failed = False
 
-    @pytest.fixture(scope="session")
     def student(self):
         r = self.request
         deadline = time.monotonic() + r["timeout"]
-        self.session.start(launched=True)
+        self.session.start(launched=self.session.km is not None)
         submission = Submission(self.session, r["cells"], r["cell_timeout"], deadline)
         for run in submission.run():
             if run.status != "ok":
@@ -125,7 +124,8 @@ class GradingPlugin:
             module = Path(str(report.fspath)).stem
             self.emit(event="collect-error", grade_id=self.modules.get(module, module), reason=str(report.longrepr)[-800:])
 
-    def pytest_runtest_setup(self, item) -> None:
+    def pytest_runtest_call(self, item) -> None:
+        """Runs after the fixture is set up: this check's per-call time limit."""
         if self.remote is not None:
             self.remote._call_timeout = self._timeout(item)
 
@@ -133,8 +133,9 @@ class GradingPlugin:
         grade_id = self.modules[Path(item.module.__file__).stem]
         return float(self.request["timeouts"].get(grade_id, {}).get(item.name) or self.request["cell_timeout"])
 
-    @pytest.hookimpl(hookwrapper=True)
-    def pytest_runtest_makereport(self, item, call):
+    def makereport(self, item, call):
+        from .student import failure_reason
+
         outcome = yield
         report = outcome.get_result()
         if call.excinfo is not None and call.excinfo.errisinstance(KernelStartError):
@@ -149,6 +150,18 @@ class GradingPlugin:
             self.emit(event="test", grade_id=grade_id, test=item.name, passed=report.passed, reason=reason)
             if self.remote is not None:
                 self.remote._last = None
+
+
+def plugin(*args):
+    """A :class:`GradingPlugin` with pytest's decorations (pytest is imported only now: the kernel
+    was launched first, and boots meanwhile)."""
+    import pytest
+
+    class Plugin(GradingPlugin):
+        student = pytest.fixture(scope="session", name="student")(GradingPlugin.student)
+        pytest_runtest_makereport = pytest.hookimpl(hookwrapper=True)(GradingPlugin.makereport)
+
+    return Plugin(*args)
 
 
 def _kill_descendants() -> None:
@@ -195,6 +208,11 @@ def main(argv: list[str]) -> int:
         channel.flush()
 
     sandbox = Sandbox(request)
+    session = KernelSession(sandbox.setup, str(sandbox.base), on_start=lambda pid: emit(event="kernel", pid=pid))
+    try:
+        session.launch()  # boots while pytest is imported and collects the checks
+    except Exception:  # noqa: BLE001 - tried again, and reported, when the fixture starts it
+        session.kill()
     folder = sandbox.base / "checks"
     folder.mkdir()
     (folder / "pytest.ini").write_text("[pytest]\n")
@@ -204,21 +222,22 @@ def main(argv: list[str]) -> int:
         (folder / f"{module}.py").write_text(source + "\n")
         modules[module] = grade_id
     args = [str(folder), "-q", "-c", str(folder / "pytest.ini"), "--rootdir", str(folder), "-p", "no:cacheprovider",
-            "-p", "no:randomly", "-W", "ignore", "--import-mode=importlib", "--continue-on-collection-errors",
-            "--assert=plain"]
+            "-W", "ignore", "--import-mode=importlib", "--continue-on-collection-errors", "--assert=plain"]
+    os.environ["PYTEST_DISABLE_PLUGIN_AUTOLOAD"] = "1"  # only pytest's own plugins: nothing installed can join
     try:
-        plugin = GradingPlugin(request, modules, emit, sandbox, folder)
-        code = pytest.main(args, plugins=[plugin])
-        failed = plugin.failed
+        import pytest
+
+        checks = plugin(request, modules, emit, session, folder)
+        code = pytest.main(args, plugins=[checks])
+        if not checks.failed:  # the grade is complete: the grader need not wait for the clean-up
+            emit(event="done", pytest_exit=int(code), peak_rss_mb=round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
+        return 3 if checks.failed else 0
     except KernelStartError as exc:
         emit(event="failure", reason=str(exc))
-        failed, code = True, 3
-    finally:
-        sandbox.close()
-    if failed:
         return 3
-    emit(event="done", pytest_exit=int(code))
-    return 0
+    finally:
+        session.kill()
+        sandbox.close()
 
 
 if __name__ == "__main__":
