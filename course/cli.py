@@ -125,6 +125,13 @@ def _grade(args, *, visible_only: bool = False) -> int:
             _write_json(json_out, {"score": 0.0, "output": f"cannot grade: no notebook (*.ipynb) in {paths[0]}", "tests": []})
         raise _Stop(f"no submissions found in {', '.join(map(str, paths))}")
     paths = found
+    if single:
+        try:
+            grader.read_notebook(paths[0])  # a missing file is bad input, said before anything else
+        except grader.GradingError as exc:
+            if json_out is not None:  # the submission is not gradable: that is its score
+                _write_json(json_out, {"score": 0.0, "output": f"cannot grade: {exc}", "tests": []})
+            raise _Stop(str(exc)) from None
     plan = isolation.probe()
     if not visible_only:
         for line in isolation.describe(plan):

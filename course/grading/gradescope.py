@@ -8,7 +8,8 @@ Gradescope (its autograder specification) unpacks the zip into ``/autograder/sou
 * ``setup.sh``: a virtual environment in ``/autograder/venv`` with the course's dependencies from
   PyPI, pinned to the versions the instructor's checks were verified with (``requirements.txt``;
   where those do not install, e.g. another Python, the course's own version ranges), and the
-  course itself (``wheels/``, built from this checkout); then makes the source folder root-only;
+  course itself (``wheels/``, a wheel of the course as installed here); then makes the source
+  folder root-only;
 * ``run_autograder``: ``course grade /autograder/submission --json results.json`` with the limits
   given here. The grader runs as root, so each kernel runs as a user of its own
   (:mod:`course.grading.isolation`); if ``course grade`` fails to write results.json at all, the
@@ -24,15 +25,12 @@ from __future__ import annotations
 
 import json
 import platform
-import shutil
-import subprocess
-import sys
 import tempfile
 import zipfile
 from importlib import metadata
 from pathlib import Path
 
-from .. import __version__, checkout
+from .. import __version__
 from . import format as fmt
 
 SETUP = r"""#!/usr/bin/env bash
@@ -71,7 +69,7 @@ exit $status
 
 
 class AutograderError(ValueError):
-    """The autograder cannot be built: no such exercise, no checkout to build the course from."""
+    """The autograder cannot be built: no such exercise, or an invalid source."""
 
 
 def check_exercise(solutions: Path, exercise: str) -> Path:
@@ -110,25 +108,38 @@ def requirements() -> list[str]:
 
 
 def build_wheel(folder: Path) -> Path:
-    """The course's wheel, built by pip from a clean copy of this checkout (nothing is written
-    into the checkout itself)."""
-    root = checkout()
-    if root is None:
-        raise AutograderError("course autograder builds the course from its source checkout, and this one is installed without one")
-    with tempfile.TemporaryDirectory(prefix="course-wheel-") as tmp:
-        copy = Path(tmp) / "course-src"
-        copy.mkdir()
-        for name in ("pyproject.toml", "README.md"):
-            shutil.copy(root / name, copy / name)
-        shutil.copytree(root / "course", copy / "course", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-        done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(folder), str(copy)],
-                              capture_output=True, text=True)
-        if done.returncode != 0:
-            raise AutograderError(f"pip could not build the course's wheel: {done.stderr.strip()[-400:]}")
-    wheels = sorted(folder.glob("course-*.whl"))
-    if not wheels:
-        raise AutograderError("pip built no wheel for the course")
-    return wheels[-1]
+    """A wheel of the course as it is installed here: its package folder and its own metadata
+    (name, version, dependencies, the ``course`` command), pure Python (PEP 427). Written
+    directly: pip would build it from the checkout in a fresh build environment, fetching
+    setuptools from the registry on every call (80 s here)."""
+    import base64
+    import hashlib
+
+    import course
+
+    dist = metadata.distribution("course")
+    name, version = dist.metadata["Name"], dist.version
+    info = f"{name}-{version}.dist-info"
+    package = Path(course.__file__).resolve().parent
+    entries = {}
+    for path in sorted(package.rglob("*")):
+        if path.is_file() and "__pycache__" not in path.parts and path.suffix != ".pyc":
+            entries[f"course/{path.relative_to(package).as_posix()}"] = path.read_bytes()
+    entries[f"{info}/METADATA"] = dist.metadata.as_string().encode()
+    entries[f"{info}/WHEEL"] = (b"Wheel-Version: 1.0\nGenerator: course autograder\nRoot-Is-Purelib: true\n"
+                                b"Tag: py3-none-any\n")
+    entries[f"{info}/entry_points.txt"] = (dist.read_text("entry_points.txt") or "").encode()
+    record = []
+    for arcname, data in entries.items():
+        digest = base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(b"=").decode()
+        record.append(f"{arcname},sha256={digest},{len(data)}")
+    record.append(f"{info}/RECORD,,")
+    entries[f"{info}/RECORD"] = ("\n".join(record) + "\n").encode()
+    wheel = Path(folder) / f"{name}-{version}-py3-none-any.whl"
+    with zipfile.ZipFile(wheel, "w", zipfile.ZIP_DEFLATED) as zf:
+        for arcname, data in entries.items():
+            zf.writestr(arcname, data)
+    return wheel
 
 
 def build(exercise: str, solutions: Path, out: Path, *, cell_timeout: float, timeout: float, memory: float) -> list[str]:

@@ -107,7 +107,9 @@ class KernelSession:
     (:mod:`course.grading.sandbox`); ``folder`` a grader-only folder for the connection file and
     the launcher's log."""
 
-    def __init__(self, setup: dict, folder: str, startup_timeout: float = 60.0, on_start=None) -> None:
+    def __init__(self, setup: dict, folder: str, startup_timeout: float | None = None, on_start=None) -> None:
+        if startup_timeout is None:  # a slow machine may need longer: COURSE_KERNEL_STARTUP_TIMEOUT seconds
+            startup_timeout = float(os.environ.get("COURSE_KERNEL_STARTUP_TIMEOUT") or 60.0)
         self.setup, self.folder, self.startup_timeout = setup, Path(folder), startup_timeout
         self.on_start = on_start  # called with the kernel's pid after each start
         self.km: KernelManager | None = None
@@ -146,6 +148,8 @@ class KernelSession:
             except Exception as exc:  # noqa: BLE001 - a timeout, a launcher that failed, zmq
                 tail = self.log.read_text(errors="replace")[-600:].strip() if self.log.exists() else ""
                 reasons.append(f"{type(exc).__name__}: {str(exc)[:200]}" + (f" [{tail}]" if tail else ""))
+                if os.environ.get("COURSE_DEBUG"):
+                    print(reasons[-1], file=sys.stderr)
                 self.kill()
                 time.sleep(0.5 * (attempt + 1))
         raise KernelStartError(f"the kernel did not start ({START_ATTEMPTS} attempts): {reasons[-1]}")

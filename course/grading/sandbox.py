@@ -106,14 +106,29 @@ def _build_view(setup: dict) -> None:
     """The sandbox's file system (runs as PID 1 of the new PID namespace)."""
     iso.mount(None, "/", None, iso.MS_REC | iso.MS_PRIVATE)
     if setup.get("uid") is not None:
-        _reveal(setup["reveal"], setup["uid"], setup["gid"], setup["stage"])
-    scratch = setup["scratch"]
+        _reveal(setup["needed"], setup["uid"], setup["gid"], setup["stage"])
+    scratch, stage = setup["scratch"], setup["stage"]
     # /tmp last: the scratch folder itself may be under /tmp.
     binds = {"/dev/shm": os.path.join(scratch, "shm"), "/var/tmp": os.path.join(scratch, "tmp"),
              "/tmp": os.path.join(scratch, "tmp")}
+    # What the kernel needs under those folders (a virtual environment in /tmp) is carried over:
+    # bound inside the scratch folder first, it comes along with it, then moves into place.
+    needed = [p for p in _outermost(setup["needed"]) if os.path.isdir(p) and not _within(scratch, p)
+              and any(_within(p, top) and p != top for top in binds)]
+    carried = []
+    for number, path in enumerate(needed):
+        here = f".carry-{secrets.token_hex(4)}-{number}"
+        os.mkdir(os.path.join(binds["/tmp"], here))
+        iso.mount(path, os.path.join(binds["/tmp"], here), None, iso.MS_BIND | iso.MS_REC)
+        carried.append((here, path))
     for target, source in binds.items():
         if os.path.isdir(target):
-            iso.mount(source, target, None, iso.MS_BIND | iso.MS_NOSUID | iso.MS_NODEV)
+            recursive = iso.MS_REC if target == "/tmp" else 0  # /tmp brings the carried folders along
+            iso.mount(source, target, None, iso.MS_BIND | recursive | iso.MS_NOSUID | iso.MS_NODEV)
+    for here, path in carried:
+        os.makedirs(path, exist_ok=True)
+        iso.mount(os.path.join("/tmp", here), path, None, iso.MS_MOVE)
+        os.rmdir(os.path.join("/tmp", here))
     for path in setup["hide"]:
         if os.path.isdir(path) and not os.path.islink(path):
             iso.mount("tmpfs", path, "tmpfs", iso.MS_NOSUID | iso.MS_NODEV | iso.MS_NOEXEC, "size=4k,mode=000")
@@ -121,6 +136,12 @@ def _build_view(setup: dict) -> None:
             iso.mount("/dev/null", path, None, iso.MS_BIND)
     iso.mount("proc", "/proc", "proc", iso.MS_NOSUID | iso.MS_NODEV | iso.MS_NOEXEC)
     _read_only_everywhere(set(binds))
+
+
+def _outermost(paths: list[str]) -> list[str]:
+    """``paths`` without those inside another of them."""
+    ordered = sorted(set(paths), key=len)
+    return [p for i, p in enumerate(ordered) if not any(_within(p, q) for q in ordered[:i])]
 
 
 def _wait_for(pid: int) -> int:

@@ -56,7 +56,7 @@ class Sandbox:
         (self.base / "stage").mkdir()
         self.setup = {
             "plan": self.plan.to_json(), "uid": self.uid, "gid": self.gid, "scratch": str(self.scratch),
-            "stage": str(self.base / "stage"), "reveal": iso.needed_paths() if self.uid is not None else [],
+            "stage": str(self.base / "stage"), "needed": iso.needed_paths(),
             "hide": sorted(set(request.get("hide", [])) | {str(self.base)}),
             "memory": int(request["memory"]), "file_size": 1 << 30, "nproc": SANDBOX_PROCESSES,
             "preload": PRELOAD,

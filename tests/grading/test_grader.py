@@ -56,17 +56,7 @@ def _cli(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "course", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
-SCHEMA = json.loads((Path(__file__).parent / "gradescope_results.schema.json").read_text())
-
-
-def valid_results(results: dict) -> bool:
-    """Whether ``results`` is a result by Gradescope's specification (gradescope_results.schema.json)."""
-    import jsonschema
-
-    return jsonschema.Draft202012Validator(SCHEMA).is_valid(results)
-
-
-def test_cli_writes_gradescope_results(warmup, tmp_path):
+def test_cli_writes_gradescope_results(warmup, tmp_path, valid_results):
     solutions, exercises = warmup
     out = tmp_path / "results.json"
     done = _cli("grade", exercises / "warmup.ipynb", "--source", solutions, "--json", out)
