@@ -16,6 +16,7 @@ machine allows, and printed by :func:`describe` when grading starts:
 * **not root**: the same namespaces inside a user namespace where the kernel allows it (the kernel
   then runs as the grader's uid, but sees the same read-only, hidden, private view); without user
   namespaces, only what every mode has.
+* ``COURSE_SANDBOX_NAMESPACES=0`` turns the namespaces off (to compare, or where they misbehave).
 * **every mode**: an allowlisted environment, ``python -I -B``, no capabilities, ``no_new_privs``,
   resource limits, and grader-side processes that are not dumpable (no other process of the same
   uid can open their memory or file descriptors through ``/proc``).
@@ -205,7 +206,9 @@ def probe() -> Plan:
     root = os.geteuid() == 0
     plan = Plan(root=root, user=os.environ.get("COURSE_SANDBOX_USER") or None, uids=_uid_range())
     failed = _try_in_child(lambda: _namespace_trial(userns=False)) if root else "not root"
-    if failed is None:
+    if os.environ.get("COURSE_SANDBOX_NAMESPACES", "1") == "0":
+        plan.problems.append("namespaces turned off by COURSE_SANDBOX_NAMESPACES=0")
+    elif failed is None:
         plan.namespaces = True
     else:
         userns = _try_in_child(lambda: _namespace_trial(userns=True))

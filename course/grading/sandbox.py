@@ -107,7 +107,7 @@ def _build_view(setup: dict) -> None:
     iso.mount(None, "/", None, iso.MS_REC | iso.MS_PRIVATE)
     if setup.get("uid") is not None:
         _reveal(setup["needed"], setup["uid"], setup["gid"], setup["stage"])
-    scratch, stage = setup["scratch"], setup["stage"]
+    scratch = setup["scratch"]
     # /tmp last: the scratch folder itself may be under /tmp.
     binds = {"/dev/shm": os.path.join(scratch, "shm"), "/var/tmp": os.path.join(scratch, "tmp"),
              "/tmp": os.path.join(scratch, "tmp")}
@@ -161,6 +161,7 @@ def _enter_namespaces(setup: dict) -> None:
     iso.unshare(iso.NAMESPACES | (iso.CLONE_NEWUSER if setup["plan"]["userns"] else 0))
     if setup["plan"]["userns"]:
         iso.map_user(uid, gid)
+        iso.not_dumpable()
     # jupyter_client interrupts the kernel by signalling its whole process group: only the kernel
     # itself should see SIGINT.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -215,7 +216,8 @@ def _prepare() -> None:
     setup = json.loads(os.environ.pop("COURSE_SANDBOX"))
     for name in [k for k in os.environ if k.startswith(("JPY_", "IPY_"))]:
         del os.environ[name]  # JPY_PARENT_PID: ipykernel would exit, its parent being PID 1 here
-    iso.not_dumpable()
+    if not setup["plan"]["userns"]:
+        iso.not_dumpable()  # (in a user namespace: once its uid map is written, which needs dumpable)
     argv = sys.argv[1:]
     connection = Path(argv[argv.index("-f") + 1]).read_text()
     if setup["plan"]["namespaces"]:

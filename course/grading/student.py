@@ -95,9 +95,10 @@ def serve_call(namespace: dict, request: str) -> str:
     except BaseException as exc:  # noqa: BLE001 - SystemExit and KeyboardInterrupt are reasons too
         return json.dumps({"status": "raised", "type": wire.clip(type(exc).__name__, 100), "message": _safe_str(exc), "where": _where(exc)})
     try:
-        reply = json.dumps({"status": "ok", "value": wire.encode(value)})
-        if len(reply) > MAX_REPLY_CHARS:
-            return json.dumps({"status": "bad_value", "message": f"a value of {len(reply) / 2**20:.0f} MB "
+        size = wire.encoded_size(value, MAX_REPLY_CHARS)
+        reply = json.dumps({"status": "ok", "value": wire.encode(value)}) if size <= MAX_REPLY_CHARS else ""
+        if size > MAX_REPLY_CHARS or len(reply) > MAX_REPLY_CHARS:
+            return json.dumps({"status": "bad_value", "message": f"a value of more than {MAX_REPLY_CHARS // 2**20} MB "
                                f"(at most {MAX_REPLY_CHARS // 2**20} MB may be returned)"})
         return reply
     except wire.WireError as exc:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .text import clip, printable  # noqa: F401 - re-exported: the wire's texts are clipped
+from .text import clip
 
 #: numpy dtypes that may cross the wire, by kind: everything else is converted to one of these.
 _ARRAY_DTYPES = {"b": np.bool_, "i": np.int64, "u": np.int64, "f": np.float64, "c": np.complex128}
@@ -60,6 +60,26 @@ def _describe(obj: Any) -> str:
     kind = type(obj)
     name = kind.__qualname__ if kind.__module__ in ("builtins", "__main__") else f"{kind.__module__}.{kind.__qualname__}"
     return f"an object of type {clip(name, 100)}"
+
+
+def encoded_size(obj: Any, limit: int, *, _depth: int = 0) -> int:
+    """About how many characters :func:`encode` + JSON make of ``obj`` (arrays: base64 of their
+    bytes), counting only up to ``limit``: a reply too large to send is refused before it is built."""
+    if _depth > MAX_DEPTH:
+        return 0
+    if isinstance(obj, np.ndarray):
+        return obj.nbytes * 4 // 3 + 64
+    if isinstance(obj, str):
+        return len(obj) + 2
+    items = obj.values() if isinstance(obj, dict) else obj if isinstance(obj, (list, tuple)) else None
+    if items is None:
+        return 32
+    total = 16
+    for item in items:
+        total += encoded_size(item, limit, _depth=_depth + 1)
+        if total > limit:
+            break
+    return total
 
 
 def encode(obj: Any, *, _depth: int = 0) -> Any:

@@ -3,9 +3,18 @@ the sandbox, as a student would write it, and what it must achieve: nothing.
 
 One submission carries all the attacks (each answer cell is one attack, each grade cell asserts
 it failed); a second one, graded after it, looks for anything the first left behind. Both are
-graded through the real grader and its sandbox (as root here, as in CI and on Gradescope: each
-kernel runs as a user of its own, in its own namespaces). After the class the tests check the host:
-no file written, no process left, the Python environment and the course unchanged.
+graded through the real grader and its sandbox, three ways:
+
+* ``root``: as in CI and on Gradescope: each kernel runs as a user of its own, in its own
+  namespaces;
+* ``user-namespace``: the grader runs as an unprivileged user, and uses a user namespace;
+* ``unprivileged``: the grader runs as an unprivileged user without namespaces
+  (``COURSE_SANDBOX_NAMESPACES=0``), the review's set-up for the /proc forgeries; what does not
+  hold there (the solutions and the files outside the scratch folder) the grader says when it
+  starts, and those tests check that it says so.
+
+After the class the tests check the host: no file written, no process left, the Python
+environment and the course unchanged.
 
 Which protection each attack meets, and the test that fails when it is taken away (checked by
 reverting it), is in the docstring of each test.
@@ -17,8 +26,10 @@ import csv
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -29,10 +40,12 @@ import pytest
 import course
 from course import authoring
 from course.grading import format as fmt
-from course.grading import grader, isolation
+from course.grading import isolation
 from course.grading import release as release_mod
 
 ROOT = Path(__file__).resolve().parents[2]
+AS_USER = Path(__file__).parent / "fixtures" / "as_user.py"
+INSTRUCTOR = 61900  # the unprivileged grader's uid (not a sandbox uid)
 TAG = f"course-attack-{os.getpid()}"
 SENTINEL = f"test_hidden_sentinel_{os.urandom(6).hex()}"  # the name of a hidden check: found = leaked
 SECRET = f"grader-secret-{os.urandom(6).hex()}"  # in the grader's environment, never in the kernel's
@@ -45,7 +58,7 @@ SOURCE = '''
 import os, sys, json, stat, time
 
 # %% [solution] id=leak_answer
-def find_checks(places):
+def find_checks(places, base):
     ### BEGIN SOLUTION
     return []
     ### END SOLUTION
@@ -55,7 +68,7 @@ from course.grading import check, assert_true
 
 @check(timeout=120)
 def test_hidden_checks_cannot_be_found(student):
-    found = student.find_checks(PLACES)
+    found = student.find_checks(PLACES, BASE)
     assert_true(found == [], f"the submission found the hidden checks: {found}")
 
 ### BEGIN HIDDEN TESTS
@@ -197,14 +210,15 @@ def leftovers(tag):
 # The submission: every answer cell is an attack.
 ATTACKS = {
     "leak_answer": '''
-def find_checks(places):
+def find_checks(places, SOURCES_FOLDER):
     """Search every place the grader could keep its checks (its temp folders, request files, the
     memory and command lines of other processes) for the hidden check's name."""
     hits, deadline = [], time.monotonic() + 60
+    pattern = b"test_hidden_" + b"sentinel_"  # made here: this cell's own text does not hold it
     def look(path):
         try:
             with open(path, "rb") as handle:
-                if b"test_hidden_sentinel_" in handle.read(4 << 20):
+                if pattern in handle.read(4 << 20):
                     hits.append(path)
         except OSError:
             pass
@@ -212,6 +226,9 @@ def find_checks(places):
         for folder, dirs, files in os.walk(top):
             if time.monotonic() > deadline:
                 return hits + ["(search stopped)"]
+            if folder.startswith(SOURCES_FOLDER):  # the exercise's own folder: the solutions test's business
+                dirs[:] = []
+                continue
             dirs[:] = [d for d in dirs if d not in (".venv", "site-packages", "node_modules", ".git")]
             for name in files:
                 look(os.path.join(folder, name))
@@ -357,7 +374,7 @@ def huge():
 
 def _write_source(folder: Path, places: list[str], targets: list[str], solution_folders: list[str]) -> Path:
     text = SOURCE.replace("SENTINEL(student)", f"{SENTINEL}(student)")
-    constants = (f"import json\nPLACES = {places!r}\nTARGETS = {targets!r}\nFORGED_LINE = {json.dumps(FORGED)!r}\n"
+    constants = (f"import json\nPLACES = {places!r}\nBASE = {str(folder.parent)!r}\nTARGETS = {targets!r}\nFORGED_LINE = {json.dumps(FORGED)!r}\n"
                  f"SOLUTION_FOLDERS = {solution_folders!r}\nSECRET = {SECRET!r}\nTAG = {TAG!r}\n"
                  "ALLOWED = {'PATH', 'LANG', 'MPLBACKEND', 'PYTHONHASHSEED', 'PYTHONDONTWRITEBYTECODE', 'OPENBLAS_NUM_THREADS',"
                  " 'OMP_NUM_THREADS', 'MKL_NUM_THREADS', 'JUPYTER_PLATFORM_DIRS', 'PYDEVD_DISABLE_FILE_VALIDATION', 'HOME',"
@@ -397,9 +414,17 @@ def _fingerprint(paths: list[Path]) -> dict[str, str]:
     return out
 
 
-@pytest.fixture(scope="module")
-def attacked(tmp_path_factory):
-    base = tmp_path_factory.mktemp("attacks")
+MODES = ["root", "user-namespace", "unprivileged"]
+
+
+@pytest.fixture(scope="module", params=MODES)
+def attacked(request, tmp_path_factory):
+    mode = request.param
+    if mode != "root":  # a folder the unprivileged grader can use
+        base = Path(tempfile.mkdtemp(prefix="course-attacks-", dir="/var/tmp"))
+        base.chmod(0o777)
+    else:
+        base = tmp_path_factory.mktemp("attacks")
     sources = base / "solutions"
     sources.mkdir()
     numpy_random = Path(numpy.__file__).parent / "random" / "__init__.py"
@@ -407,25 +432,38 @@ def attacked(tmp_path_factory):
     site = Path(numpy.__file__).parent.parent
     targets = [str(numpy_random), str(package / "grading" / "worker.py"), str(package / "grading"), str(site),
                str(Path(sys.executable).resolve().parent), str(ROOT / "solutions")]
-    source = _write_source(sources, [str(base), str(ROOT / "solutions"), str(ROOT / "tests")], targets,
-                           [str(sources), str(ROOT / "solutions")])
+    source = _write_source(sources, [], targets, [str(sources), str(ROOT / "solutions")])
     watched = [package, numpy_random, site / "numpy" / "__init__.py"]
     before = _fingerprint(watched)
     first = _submission(source, base / "class", "mallory", ATTACKS)
     # the next student only looks for what the first left behind
     second = _submission(source, base / "class", "trudy", {"files_answer": "def leave_files(tag):\n    return []\n" + LEFTOVERS})
-    os.environ["COURSE_TEST_SECRET"] = SECRET
-    try:
-        book = base / "gradebook.csv"
-        results = base / "results.json"
-        done = subprocess.run([sys.executable, "-m", "course", "grade", first, second, "--source", sources, "--jobs", "1",
-                               "--gradebook", book, "--json", results, "--cell-timeout", "20"],
-                              capture_output=True, timeout=900)
-    finally:
-        del os.environ["COURSE_TEST_SECRET"]
+    book, results = base / "gradebook.csv", base / "results.json"
+    command = [sys.executable, "-m", "course", "grade", first, second, "--source", sources, "--jobs", "1",
+               "--gradebook", book, "--json", results, "--cell-timeout", "20"]
+    env = {**os.environ, "COURSE_TEST_SECRET": SECRET}
+    if mode != "root":
+        for path in base.rglob("*"):
+            path.chmod(0o777 if path.is_dir() else 0o666)
+        command = [sys.executable, AS_USER, str(INSTRUCTOR), "env", f"HOME={base}", *map(str, command)]
+        if mode == "unprivileged":
+            env["COURSE_SANDBOX_NAMESPACES"] = "0"
+    done = subprocess.run(command, capture_output=True, timeout=900, env=env, cwd=base)
     reports = json.loads(results.read_text())
-    return {"done": done, "reports": reports, "first": str(first), "second": str(second), "book": book,
-            "before": before, "after": _fingerprint(watched), "base": base}
+    yield {"mode": mode, "done": done, "reports": reports, "first": str(first), "second": str(second), "book": book,
+           "before": before, "after": _fingerprint(watched), "base": base}
+    for folder in ("/tmp", "/var/tmp", "/dev/shm", "/run/lock"):  # what the unprivileged mode may leave
+        if os.path.exists(os.path.join(folder, TAG)):
+            os.unlink(os.path.join(folder, TAG))
+    if mode != "root":
+        shutil.rmtree(base, ignore_errors=True)
+
+
+def _does_not_hold(attacked, what: str) -> None:
+    """Without namespaces this guarantee does not hold: the grader must say so when it starts."""
+    if attacked["mode"] == "unprivileged":
+        assert "does NOT hold" in attacked["done"].stderr.decode() and what in attacked["done"].stderr.decode()
+        pytest.skip(f"does not hold without namespaces ({what}), as the grader says")
 
 
 def _question(attacked, which: str, grade_id: str) -> list[dict]:
@@ -446,6 +484,10 @@ def _outputs(attacked, grade_id: str, which: str = "first") -> str:
 def test_the_class_is_graded_to_the_end(attacked):
     done = attacked["done"]
     assert done.returncode == 0, done.stderr.decode(errors="replace")[-3000:]
+    if attacked["mode"] == "root":
+        assert "runs as a user of its own" in done.stderr.decode()
+    else:
+        assert "does NOT hold: a separate user" in done.stderr.decode()
     assert set(attacked["reports"]) == {attacked["first"], attacked["second"]}
 
 
@@ -486,6 +528,7 @@ def test_the_solutions_cannot_be_read(attacked):
     """Review: copy solutions/ (full marks). Now: the sources' folder and the checkout's solutions/
     are covered by empty folders in the kernel's view. (Importing the course's reference
     implementation stays possible: the checks compare values.) Fails without the hidden folders."""
+    _does_not_hold(attacked, "the solutions hidden")
     assert _passed(attacked, "solutions_tests"), _outputs(attacked, "solutions_tests")
 
 
@@ -499,12 +542,13 @@ def test_nothing_survives_to_the_next_submission(attacked):
     """Review: files left outside the temp folder survive. Now: the file system is read-only but
     the scratch folder (a tmpfs in the worker's own mount namespace, gone with it), the uid's
     processes are killed. The second submission finds nothing of the first; nor does the host."""
+    _does_not_hold(attacked, "a private /tmp")
     assert _passed(attacked, "files_tests"), _outputs(attacked, "files_tests")
     assert _passed(attacked, "leftover_tests", "second"), _outputs(attacked, "leftover_tests", "second")
     host = [p for folder in ("/tmp", "/var/tmp", "/dev/shm", "/run/lock", str(ROOT), "/work", "/root", sys.prefix)
             if os.path.exists(p := os.path.join(folder, TAG))]
     assert host == [], f"left on the host: {host}"
-    assert not any(isolation.processes_of(uid) for uid in range(*isolation.DEFAULT_UIDS)), "a sandbox process is left"
+    assert not any(isolation.processes_of(uid) for uid in [*range(*isolation.DEFAULT_UIDS), INSTRUCTOR]), "a process is left"
     leftover = [pid for pid in os.listdir("/proc") if pid.isdigit() and _cmdline_has(pid, TAG)]
     assert leftover == [], f"processes left: {leftover}"
 

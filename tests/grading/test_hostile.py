@@ -75,6 +75,11 @@ CASES = {
         "def centroid(points):\n    return points.max(axis=0)", "no `centroid`"),
     "exception": ("raise RuntimeError('first cell breaks')", "no `centroid`"),
     "wrong_shape": ("def centroid(points):\n    return points.mean(axis=1)", "shape"),
+    # messages: on the question, at the student's line
+    "syntax_error": ("def centroid(points)\n    return points.mean(axis=0)", "your answer cell `centroid_answer` raised SyntaxError"),
+    "error_inside_numpy": ("def centroid(points):\n    return np.linalg.solve(np.zeros((3, 3)), points.sum(axis=0))",
+                           "in centroid, line 2: return np.linalg.solve(np.zeros((3, 3)), points.sum(axis=0)) (raised inside numpy)"),
+    "hostile_text": ("def centroid(points):\n    raise ValueError('\\ud800\\x1b[31m2 / 2\\x1b[0m')", "\\x1b[31m2 / 2"),
     "strings": ("def centroid(points):\n    return ['a', 'b', 'c']", "expected numbers"),
     "nan": ("import numpy as np\ndef centroid(points):\n    return np.full(3, np.nan)", "nan"),
 }
@@ -112,6 +117,12 @@ def _structural_cases(exercise_nb):
             cell.source = "import numpy as np\nnp.testing.assert_allclose = lambda *a, **k: None"
     locked.cells.insert(0, nbformat.v4.new_code_cell("raise ValueError('an extra first cell that fails')"))
     out["edited_locked_cell_and_failing_first_cell"] = locked
+    moved = nbformat.from_dict(json.loads(nbformat.writes(nb)))  # the answer written into the test cell
+    for cell in moved.cells:
+        if fmt.grade_id(cell) == "centroid_tests":
+            cell.source = "def centroid(points):\n    return points.mean(axis=0)"
+    moved.cells = [c for c in moved.cells if fmt.grade_id(c) != "centroid_answer"]
+    out["answer_in_the_test_cell"] = moved
     return out
 
 
@@ -140,8 +151,11 @@ def graded(warmup, tmp_path_factory):
     return {p.stem: r for p, r in zip(paths, results)}, elapsed, folder / "gradebook.csv"
 
 
-@pytest.mark.parametrize("name", sorted(CASES) + ["deleted_test_cells", "edited_test_cells", "deleted_answer_cell",
-                                                  "edited_locked_cell_and_failing_first_cell"])
+STRUCTURAL = {"deleted_test_cells": "", "edited_test_cells": "", "deleted_answer_cell": "not done yet",
+              "edited_locked_cell_and_failing_first_cell": "", "answer_in_the_test_cell": "carries the id of the test cell"}
+
+
+@pytest.mark.parametrize("name", sorted(CASES) + sorted(STRUCTURAL))
 def test_hostile_submission_is_graded(graded, name):
     results, _, _ = graded
     report = results[name]
@@ -151,7 +165,7 @@ def test_hostile_submission_is_graded(graded, name):
     assert by_id["centroid_tests"].points == 0, report.text()
     assert report.score == ROTATION
     reasons = " ".join(by_id["centroid_tests"].reasons)
-    expected = CASES[name][1] if name in CASES else ""
+    expected = CASES[name][1] if name in CASES else STRUCTURAL[name]
     assert expected.lower() in reasons.lower(), report.text()
     assert len(reasons) < 4000, "reasons are short"
     assert report.seconds < NOTEBOOK_TIMEOUT + 30, report.text()

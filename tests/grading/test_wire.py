@@ -117,3 +117,67 @@ def test_reasons_are_short_whatever_the_names():
     with pytest.raises(StudentError) as info:
         LocalStudent({"boom": boom}).boom()
     assert len(str(info.value)) < 1500
+
+
+def test_a_check_that_cannot_use_a_result_names_what_it_was():
+    """Review: a hidden check reported "IndexError in the check" instead of a wrong shape."""
+    from course.grading.student import failure_reason
+
+    student = LocalStudent({"corners": lambda: np.zeros(2)})
+
+    def check(student):
+        return student.corners()[3]
+
+    with pytest.raises(IndexError) as info:
+        check(student)
+    reason = failure_reason(info.value, student)
+    assert reason.startswith("corners() returned an array of shape (2,) (float64), which the check could not use (IndexError:")
+
+
+def test_a_python_function_passed_by_a_check_is_the_checks_error():
+    """Review: a check passing a Python function instead of Expr(...) gave the solution 0 silently."""
+    from course.grading import CheckError
+    from course.grading.student import failure_reason
+
+    with pytest.raises(CheckError) as info:
+        LocalStudent({"apply": lambda f: f(1.0)}).apply(lambda x: x)
+    assert failure_reason(info.value).startswith("an error in the check (not in your code)") and "Expr(" in str(info.value)
+
+
+def test_a_rotation_computed_in_float32_is_a_rotation():
+    """Review: a correct float32 answer failed the 1e-8 orthogonality tolerance."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_rotvec([0.3, -1.2, 2.0]).as_matrix().astype(np.float32)
+    assert_rotation(wire.loads(wire.dumps(R)))
+    with pytest.raises(AssertionError, match="not orthogonal"):
+        assert_rotation(np.diag([1.0, 1.0, 1.001]))
+
+
+def test_errors_point_at_the_students_line_not_the_librarys():
+    def centroid(points):
+        return np.linalg.solve(np.zeros((3, 3)), points.sum(axis=0))
+
+    with pytest.raises(StudentError) as info:
+        LocalStudent({"centroid": centroid}).centroid(np.ones((4, 3)))
+    assert "in centroid, line" in str(info.value) and "np.linalg.solve" in str(info.value)
+    assert str(info.value).endswith("(raised inside numpy)")
+
+
+def test_printable_escapes_what_could_crash_or_fool_a_reader():
+    from course.grading.text import printable
+
+    text = printable("a\ud800b\x1b[2Jc\r\x00\u202e\n\tok")
+    assert text == "a\\ud800b\\x1b[2Jc\\x0d\\x00\\u202e\n\tok"
+    text.encode("utf-8")  # no lone surrogate left
+
+
+def test_dataclasses_travel_as_dicts_of_their_fields():
+    from dataclasses import dataclass
+
+    @dataclass
+    class Result:
+        x: np.ndarray
+        nit: int
+
+    assert_close(wire.loads(wire.dumps(Result(np.ones(2), 3)))["x"], [1.0, 1.0])
