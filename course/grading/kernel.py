@@ -277,7 +277,7 @@ class CellRun:
     line: int | None = None
 
 
-Cell = tuple  # (index in the submission, grade_id or None, code)
+Cell = tuple[int, "str | None", str]  # (index in the submission, grade_id, code)
 
 
 class Submission:
@@ -355,7 +355,7 @@ class Submission:
         request = student_mod.request(name, kind, args, kwargs)
         code = (
             "__import__('IPython').display.publish_display_data({%r: __import__('course.grading.student', "
-            "fromlist=['serve_call']).serve_call(globals(), %r)})" % (RESULT_MIME, request)
+            "fromlist=['serve_call']).serve_call(globals(), %r, quiet=True)})" % (RESULT_MIME, request)
         )
         result = self.session.execute(code, budget)
         if result.status == "timeout":

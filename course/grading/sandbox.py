@@ -127,8 +127,7 @@ def _build_view(setup: dict) -> None:
             iso.mount(source, target, None, iso.MS_BIND | recursive | iso.MS_NOSUID | iso.MS_NODEV)
     for here, path in carried:
         os.makedirs(path, exist_ok=True)
-        iso.mount(os.path.join("/tmp", here), path, None, iso.MS_MOVE)
-        os.rmdir(os.path.join("/tmp", here))
+        iso.mount(os.path.join("/tmp", here), path, None, iso.MS_MOVE)  # (an empty folder stays behind)
     for path in setup["hide"]:
         if os.path.isdir(path) and not os.path.islink(path):
             iso.mount("tmpfs", path, "tmpfs", iso.MS_NOSUID | iso.MS_NODEV | iso.MS_NOEXEC, "size=4k,mode=000")

@@ -13,7 +13,9 @@ Both send every call through :func:`serve_call`, so they behave alike down to th
 
 from __future__ import annotations
 
+import contextlib
 import inspect
+import io
 import linecache
 import os
 import sys
@@ -64,8 +66,20 @@ def _short_repr(value: Any) -> str:
     return text if len(text) <= 30 else text[:27] + "..."
 
 
-def serve_call(namespace: dict, request: str) -> str:
-    """Kernel side of a call: decode the arguments, call ``namespace[name]``, encode the outcome.
+class _Sink(io.TextIOBase):
+    """Where a call's prints go when the grader calls: nowhere (megabytes of prints in a student's
+    loop would otherwise cross to the grader, and slow every call)."""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+
+def serve_call(namespace: dict, request: str, quiet: bool = False) -> str:
+    """Kernel side of a call: decode the arguments, call ``namespace[name]``, encode the outcome
+    (``quiet``: what the call prints is dropped).
 
     Returns a JSON text ``{"status": ..., ...}`` with status ``ok`` (and the encoded ``value``),
     ``missing``, ``not_callable``, ``raised`` (exception type, message, the line it came from) or
@@ -89,7 +103,11 @@ def serve_call(namespace: dict, request: str) -> str:
         if kind == "call":
             if not callable(target):
                 return json.dumps({"status": "not_callable", "type": wire.clip(type(target).__name__, 100)})
-            value = target(*args, **kwargs)
+            if quiet:
+                with contextlib.redirect_stdout(_Sink()), contextlib.redirect_stderr(_Sink()):
+                    value = target(*args, **kwargs)
+            else:
+                value = target(*args, **kwargs)
         else:
             value = target
     except BaseException as exc:  # noqa: BLE001 - SystemExit and KeyboardInterrupt are reasons too

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 from . import isolation as iso
-from .kernel import KernelSession, KernelStartError, RemoteStudent, Submission
+from .kernel import MAX_FILE_BYTES, KernelSession, KernelStartError, RemoteStudent, Submission
 
 #: the worker's own address-space cap: what a submission returns cannot make it grow past this.
 WORKER_MEMORY = 3 * 2**30
@@ -58,7 +58,7 @@ class Sandbox:
             "plan": self.plan.to_json(), "uid": self.uid, "gid": self.gid, "scratch": str(self.scratch),
             "stage": str(self.base / "stage"), "needed": iso.needed_paths(),
             "hide": sorted(set(request.get("hide", [])) | {str(self.base)}),
-            "memory": int(request["memory"]), "file_size": 1 << 30, "nproc": SANDBOX_PROCESSES,
+            "memory": int(request["memory"]), "file_size": MAX_FILE_BYTES, "nproc": SANDBOX_PROCESSES,
             "preload": PRELOAD,
         }
 
@@ -230,7 +230,7 @@ def main(argv: list[str]) -> int:
         checks = plugin(request, modules, emit, session, folder)
         code = pytest.main(args, plugins=[checks])
         if not checks.failed:  # the grade is complete: the grader need not wait for the clean-up
-            emit(event="done", pytest_exit=int(code), peak_rss_mb=round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
+            emit(event="done", pytest_exit=int(code))
         return 3 if checks.failed else 0
     except KernelStartError as exc:
         emit(event="failure", reason=str(exc))

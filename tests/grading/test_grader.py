@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -147,17 +148,23 @@ def test_program_takes_locked_cells_from_the_source_and_restores_deleted_cells()
     assert list(remarks) == ["f_tests"]  # a test cell holding other code: not run, but said
 
 
+def _with_grade_cell(solutions: Path, folder: Path, code: str) -> Path:
+    """A copy of the warm-up's source whose centroid grade cell holds ``code``; its folder."""
+    source = nbformat.read(solutions / "warmup.ipynb", as_version=4)
+    for cell in source.cells:
+        if fmt.grade_id(cell) == "centroid_tests":
+            cell.source = code
+    folder.mkdir()
+    nbformat.write(source, folder / "warmup.ipynb")
+    return folder
+
+
 def test_a_grade_cell_that_fails_to_load_costs_only_its_question(warmup, tmp_path):
     """An instructor's grade cell that fails when imported (a missing module): that question
     reports it, the others are graded."""
     solutions, _ = warmup
-    source = nbformat.read(solutions / "warmup.ipynb", as_version=4)
-    for cell in source.cells:
-        if (fmt.nbgrader_metadata(cell) or {}).get("grade_id") == "centroid_tests":
-            cell.source = "import no_such_module_here\n\ndef test_centroid(student):\n    pass"
-    (tmp_path / "src").mkdir()
-    nbformat.write(source, tmp_path / "src" / "warmup.ipynb")
-    report = grader.grade(solutions / "warmup.ipynb", source_dir=tmp_path / "src")
+    src = _with_grade_cell(solutions, tmp_path / "src", "import no_such_module_here\n\ndef test_centroid(student):\n    pass")
+    report = grader.grade(solutions / "warmup.ipynb", source_dir=src)
     by_id = {q.grade_id: q for q in report.questions}
     assert by_id["rotation_tests"].points == 3
     assert by_id["centroid_tests"].points == 0 and "could not be loaded" in by_id["centroid_tests"].problem
@@ -165,14 +172,9 @@ def test_a_grade_cell_that_fails_to_load_costs_only_its_question(warmup, tmp_pat
 
 def test_a_grade_cell_that_does_not_parse_is_refused_before_grading(warmup, tmp_path):
     solutions, _ = warmup
-    source = nbformat.read(solutions / "warmup.ipynb", as_version=4)
-    for cell in source.cells:
-        if (fmt.nbgrader_metadata(cell) or {}).get("grade_id") == "centroid_tests":
-            cell.source = "def test_typo(student:\n    pass"
-    (tmp_path / "src").mkdir()
-    nbformat.write(source, tmp_path / "src" / "warmup.ipynb")
+    src = _with_grade_cell(solutions, tmp_path / "src", "def test_typo(student:\n    pass")
     with pytest.raises(grader.GradingError, match=r"centroid_tests.*does not parse \(line 1"):
-        grader.grade(solutions / "warmup.ipynb", source_dir=tmp_path / "src")
+        grader.grade(solutions / "warmup.ipynb", source_dir=src)
 
 
 def test_processes_a_submission_leaves_behind_are_killed(warmup, tmp_path):
@@ -208,3 +210,48 @@ def _with_argument(marker: str) -> list[int]:
         except OSError:
             continue
     return found
+
+
+@pytest.fixture(scope="module")
+def example(tmp_path_factory):
+    """The format's complete example, released: (solutions dir, exercises dir)."""
+    from course import authoring
+    from course.grading import release
+
+    base = tmp_path_factory.mktemp("example")
+    (base / "solutions").mkdir()
+    authoring.write(ROOT / "tests" / "grading" / "fixtures" / "example.py", base / "solutions" / "example.ipynb")
+    release.release(base / "solutions", base / "exercises")
+    return base / "solutions", base / "exercises"
+
+
+def test_manual_answers_are_pending_and_checks_carry_their_points(example, tmp_path, valid_results):
+    """The example: all-or-nothing, partial credit, a build question on hidden problems with its
+    own time limit, and a written answer graded by hand."""
+    solutions, exercises = example
+    folder = tmp_path / "class"
+    for name, src in (("ada", solutions), ("bo", exercises)):
+        (folder / name).mkdir(parents=True)
+        shutil.copy(src / "example.ipynb", folder / name / "example.ipynb")
+    book, out = tmp_path / "grades.csv", tmp_path / "all.json"
+    done = _cli("grade", folder, "--source", solutions, "--gradebook", book, "--json", out)
+    assert done.returncode == 0, done.stderr
+    rows = {row["student"]: row for row in csv.DictReader(open(book))}
+    assert rows["ada"]["total"] == "8.0" and rows["bo"]["total"] == "0.0"
+    assert rows["ada"]["solve_explained"] == "pending (2, answered)" and rows["ada"]["pending_points"] == "2.0"
+    assert rows["bo"]["solve_explained"] == "pending (2, not answered)"
+    assert "pending: 2 points to be graded by hand" in done.stdout
+    results = json.loads(out.read_text())
+    ada = next(r for key, r in results.items() if "/ada/" in key)
+    assert valid_results(ada) and ada["score"] == 8 and ada["extra_data"]["pending_manual_points"] == 2
+    entries = {t["name"]: t for t in ada["tests"]}
+    assert entries["solve_tests: test_random_system"]["visibility"] == "after_due_date"
+    assert (entries["fit_tests: test_converges_on_hidden_problems"]["max_score"],
+            entries["fit_tests: test_converges_on_hidden_problems"]["visibility"]) == (2, "after_published")
+    manual = entries["solve_explained (to be graded by hand, 2 points)"]
+    assert "score" not in manual and manual["extra_data"] == {"pending": True, "points": 2.0}
+    assert "LU solve" in manual["output"]  # the answer, for whoever grades it
+    partial = grader.grade(folder / "bo" / "example.ipynb", source_dir=solutions)
+    assert {q.grade_id: q.partial for q in partial.questions} == {"normalize_tests": False, "solve_tests": True, "fit_tests": True}
+    checked = _cli("check", folder / "ada" / "example.ipynb", "--source", exercises)
+    assert "4 / 8 points from the visible checks" in checked.stdout and "solve_explained" in checked.stdout
