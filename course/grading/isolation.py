@@ -109,13 +109,20 @@ class _CapData(ctypes.Structure):
     _fields_ = [("effective", ctypes.c_uint32), ("permitted", ctypes.c_uint32), ("inheritable", ctypes.c_uint32)]
 
 
+def drop_bounding_set() -> None:
+    """No capability can ever be gained again (needs CAP_SETPCAP: before leaving root)."""
+    if _libc is None:  # pragma: no cover
+        return
+    for cap in range(64):
+        _libc.prctl(PR_CAPBSET_DROP, cap, 0, 0, 0)  # fails harmlessly past the last capability
+
+
 def drop_capabilities() -> None:
     """An empty bounding set, no capabilities, and ``no_new_privs`` (no setuid program can give
     any back)."""
     if _libc is None:  # pragma: no cover
         return
-    for cap in range(64):
-        _libc.prctl(PR_CAPBSET_DROP, cap, 0, 0, 0)  # fails harmlessly past the last capability
+    drop_bounding_set()
     data = (_CapData * 2)()
     _libc.capset(ctypes.byref(_CapHeader(0x20080522, 0)), data)
     prctl(PR_SET_NO_NEW_PRIVS, 1)

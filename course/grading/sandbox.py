@@ -64,7 +64,7 @@ def _reveal(targets: list[str], uid: int, gid: int, stage: str) -> None:
         children = sorted({Path(t).relative_to(blocked).parts[0] for t in targets
                            if _within(t, blocked) and t != blocked})
         staged = []
-        for number, child in enumerate(children):
+        for child in children:
             here = os.path.join(stage, f"{len(os.listdir(stage))}")
             source = os.path.join(blocked, child)
             is_dir = os.path.isdir(source)
@@ -179,8 +179,7 @@ def _enter_namespaces(setup: dict) -> None:
 def _become_the_sandbox_user(setup: dict) -> None:
     uid, gid = setup.get("uid"), setup.get("gid")
     if uid is not None:
-        for cap in range(64):  # dropping from the bounding set needs CAP_SETPCAP: before the switch
-            iso._libc.prctl(iso.PR_CAPBSET_DROP, cap, 0, 0, 0)
+        iso.drop_bounding_set()
         os.setgroups([])
         os.setresgid(gid, gid, gid)
         os.setresuid(uid, uid, uid)

@@ -255,3 +255,14 @@ def test_manual_answers_are_pending_and_checks_carry_their_points(example, tmp_p
     assert {q.grade_id: q.partial for q in partial.questions} == {"normalize_tests": False, "solve_tests": True, "fit_tests": True}
     checked = _cli("check", folder / "ada" / "example.ipynb", "--source", exercises)
     assert "4 / 8 points from the visible checks" in checked.stdout and "solve_explained" in checked.stdout
+
+
+def test_run_all_on_an_untouched_exercise_reaches_every_question(warmup, tmp_path):
+    """Review: the first failing self-check raised, so Run All stopped there. Now every grade cell
+    reports and the notebook runs to the end (nbclient stops at the first cell that raises)."""
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(warmup[1] / "warmup.ipynb", as_version=4)
+    NotebookClient(nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+    reports = ["".join(o.get("text", "") for o in c.outputs) for c in nb.cells if fmt.is_autograded(c)]
+    assert len(reports) == 2 and all("checks failed" in r and "Hidden checks also run" in r for r in reports), reports
