@@ -18,7 +18,8 @@ from typing import Callable
 
 import numpy as np
 
-from ._validation import count, number, real_array
+from ..line_search import backtracking_armijo, restrict_to_line
+from ._validation import count, number, option, real_array
 
 __all__ = [
     "chain_rule_gradient",
@@ -111,10 +112,31 @@ def _run(step: Callable, f: Callable, x0: np.ndarray, f_star: float, tol: float,
     return res
 
 
-def gradient_descent(f, grad, x0, step: float, f_star: float = 0.0, tol: float = 1e-8, max_iter: int = 100_000) -> DescentResult:
-    """``x ← x - α∇f(x)`` (``α = step``) until ``f - f* ≤ tol``."""
+def gradient_descent(f, grad, x0, step: float | str, f_star: float = 0.0, tol: float = 1e-8,
+                     max_iter: int = 100_000) -> DescentResult:
+    """``x ← x - α∇f(x)`` until ``f - f* ≤ tol``: ``α = step`` fixed, or ``step="armijo"`` for a
+    backtracking line search on ``φ(α) = f(x - α∇f(x))`` from ``α = 1``, halving until the Armijo
+    condition ``φ(α) ≤ φ(0) - 10⁻⁴ α‖∇f‖²`` holds (:func:`course.line_search.backtracking_armijo`
+    with its defaults). The same search in every parameterisation makes iteration counts comparable
+    without tuning a step for each."""
+    if isinstance(step, str):
+        option("step", step, ("armijo",))
+        return _run(lambda x: _armijo_step(f, grad, x), f, x0, f_star, tol, max_iter)
     step = number("step", step, 0.0, low_open=True)
     return _run(lambda x: -step * grad(x), f, x0, f_star, tol, max_iter)
+
+
+def _armijo_step(f, grad, x: np.ndarray) -> np.ndarray:
+    d = -np.asarray(grad(x), dtype=float)
+    if not np.all(np.isfinite(d)):
+        raise ValueError(f"the gradient at x = {x} is not finite: {-d}")
+    if not d @ d > 0:
+        return np.zeros_like(d)  # a stationary point: nothing to search along
+    phi, _ = restrict_to_line(f, grad, x, d)
+    found = backtracking_armijo(phi, float(f(x)), -float(d @ d))
+    if not found.success:
+        raise ValueError(f"the Armijo line search found no step at x = {x}: {found.message}")
+    return found.step * d
 
 
 def newton(f, grad, hess, x0, f_star: float = 0.0, tol: float = 1e-8, max_iter: int = 100) -> DescentResult:

@@ -71,3 +71,18 @@ def test_newton_and_natural_gradient_are_invariant_gd_is_not():
     a = 1.0 / np.linalg.eigvalsh(h).max()
     az = 1.0 / np.linalg.eigvalsh(s.T @ h @ s).max()
     assert rp.gradient_descent(fz, gz, z0, az, tol=1e-6).nit > 10 * rp.gradient_descent(f, g, x0, a, tol=1e-6).nit
+
+
+def test_armijo_gradient_descent_takes_the_first_halved_step_with_sufficient_decrease():
+    f, g, _ = rp.quadratic(np.array([[30.0, 4.0], [4.0, 1.0]]))
+    res = rp.gradient_descent(f, g, np.array([1.0, -2.0]), "armijo", tol=1e-10)
+    assert res.success
+    for x, x_next in zip(res.xs[:-1], res.xs[1:]):
+        d = -g(x)
+        steps = 0.5 ** np.arange(50)
+        ok = [a for a in steps if f(x + a * d) <= f(x) - 1e-4 * a * d @ d]
+        np.testing.assert_allclose(x_next, x + ok[0] * d, rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="step must be one of 'armijo'"):
+        rp.gradient_descent(f, g, np.ones(2), "wolfe")
+    with pytest.raises(ValueError, match="not finite"):
+        rp.gradient_descent(f, lambda x: np.array([np.nan, 0.0]), np.ones(2), "armijo")
