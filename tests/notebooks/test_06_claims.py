@@ -89,7 +89,7 @@ def test_measured_rate_is_the_predicted_rate(lecture):
 
 def test_quadratic_iterations_follow_the_closed_form(lecture):
     kappas = np.geomspace(1.0, 1e3, 7)
-    closed = [_gd_iterations(k, 0.5 * (1 + k), 1e-8) for k in kappas]
+    closed = [_gd_iterations(k, 0.5 * (1 + k), 1e-6) for k in kappas]
     np.testing.assert_array_equal(lecture["quadratic_gd_predicted"], closed)
     assert all(abs(m - c) <= 1 for m, c in zip(lecture["quadratic_gd_iterations"], closed))
     assert all(n <= 1 for n in lecture["quadratic_newton_iterations"])
@@ -146,7 +146,7 @@ def test_the_saddle_and_the_valley_have_their_closed_form_eigenvalues(lecture):
 
 def test_an_exact_symmetry_does_not_slow_gradient_descent_a_near_one_does(lecture):
     _, m2 = _data()
-    alpha, mus = 0.1, (0.03, 0.01)
+    alpha, mus = 0.2, (0.03, 0.01)
     predicted, measured = lecture["symmetry_rate_predicted"], lecture["symmetry_rate_measured"]
     assert all(_speed_ratio(m, p) < 0.1 for m, p in zip(measured, predicted))
     # with weight decay the slow eigenvalue is 2μ and the fast one 2⟨x²⟩a*, a* = 2 − μ/⟨x²⟩ (closed form)
