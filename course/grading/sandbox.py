@@ -106,14 +106,28 @@ def _build_view(setup: dict) -> None:
     """The sandbox's file system (runs as PID 1 of the new PID namespace)."""
     iso.mount(None, "/", None, iso.MS_REC | iso.MS_PRIVATE)
     if setup.get("uid") is not None:
-        _reveal(setup["reveal"], setup["uid"], setup["gid"], setup["stage"])
+        _reveal(setup["needed"], setup["uid"], setup["gid"], setup["stage"])
     scratch = setup["scratch"]
     # /tmp last: the scratch folder itself may be under /tmp.
     binds = {"/dev/shm": os.path.join(scratch, "shm"), "/var/tmp": os.path.join(scratch, "tmp"),
              "/tmp": os.path.join(scratch, "tmp")}
+    # What the kernel needs under those folders (a virtual environment in /tmp) is carried over:
+    # bound inside the scratch folder first, it comes along with it, then moves into place.
+    needed = [p for p in _outermost(setup["needed"]) if os.path.isdir(p) and not _within(scratch, p)
+              and any(_within(p, top) and p != top for top in binds)]
+    carried = []
+    for number, path in enumerate(needed):
+        here = f".carry-{secrets.token_hex(4)}-{number}"
+        os.mkdir(os.path.join(binds["/tmp"], here))
+        iso.mount(path, os.path.join(binds["/tmp"], here), None, iso.MS_BIND | iso.MS_REC)
+        carried.append((here, path))
     for target, source in binds.items():
         if os.path.isdir(target):
-            iso.mount(source, target, None, iso.MS_BIND | iso.MS_NOSUID | iso.MS_NODEV)
+            recursive = iso.MS_REC if target == "/tmp" else 0  # /tmp brings the carried folders along
+            iso.mount(source, target, None, iso.MS_BIND | recursive | iso.MS_NOSUID | iso.MS_NODEV)
+    for here, path in carried:
+        os.makedirs(path, exist_ok=True)
+        iso.mount(os.path.join("/tmp", here), path, None, iso.MS_MOVE)  # (an empty folder stays behind)
     for path in setup["hide"]:
         if os.path.isdir(path) and not os.path.islink(path):
             iso.mount("tmpfs", path, "tmpfs", iso.MS_NOSUID | iso.MS_NODEV | iso.MS_NOEXEC, "size=4k,mode=000")
@@ -121,6 +135,12 @@ def _build_view(setup: dict) -> None:
             iso.mount("/dev/null", path, None, iso.MS_BIND)
     iso.mount("proc", "/proc", "proc", iso.MS_NOSUID | iso.MS_NODEV | iso.MS_NOEXEC)
     _read_only_everywhere(set(binds))
+
+
+def _outermost(paths: list[str]) -> list[str]:
+    """``paths`` without those inside another of them."""
+    ordered = sorted(set(paths), key=len)
+    return [p for i, p in enumerate(ordered) if not any(_within(p, q) for q in ordered[:i])]
 
 
 def _wait_for(pid: int) -> int:
@@ -140,6 +160,7 @@ def _enter_namespaces(setup: dict) -> None:
     iso.unshare(iso.NAMESPACES | (iso.CLONE_NEWUSER if setup["plan"]["userns"] else 0))
     if setup["plan"]["userns"]:
         iso.map_user(uid, gid)
+        iso.not_dumpable()
     # jupyter_client interrupts the kernel by signalling its whole process group: only the kernel
     # itself should see SIGINT.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -194,7 +215,8 @@ def _prepare() -> None:
     setup = json.loads(os.environ.pop("COURSE_SANDBOX"))
     for name in [k for k in os.environ if k.startswith(("JPY_", "IPY_"))]:
         del os.environ[name]  # JPY_PARENT_PID: ipykernel would exit, its parent being PID 1 here
-    iso.not_dumpable()
+    if not setup["plan"]["userns"]:
+        iso.not_dumpable()  # (in a user namespace: once its uid map is written, which needs dumpable)
     argv = sys.argv[1:]
     connection = Path(argv[argv.index("-f") + 1]).read_text()
     if setup["plan"]["namespaces"]:
