@@ -271,7 +271,10 @@ class Ellipsoid(Surface):
     The foot point uses Eberly's method ("Distance from a point to an ellipse, an ellipsoid, or a
     hyperellipsoid"): reflect p into the first octant, then the foot point is
     ``x_i = a_i² y_i / (t + a_i²)`` where t is the unique root with t > −a_min² of
-    ``G(t) = Σ (a_i y_i / (t + a_i²))² − 1``, found by (vectorised) bisection, which cannot fail.
+    ``G(t) = Σ (a_i y_i / (t + a_i²))² − 1``, found by (vectorised, geometric) bisection, which cannot
+    fail. A coordinate that is exactly zero is replaced by 1e-300, which also covers Eberly's special
+    case (a point inside, on a symmetry plane, past the centre of curvature: its foot point leaves the
+    plane).
     """
 
     def __init__(self, axes=(1.0, 0.7, 0.45), center=(0.0, 0.0, 0.0)):
@@ -292,7 +295,9 @@ class Ellipsoid(Surface):
         lo = ey[:, k]  # G(u = a_min y_min) ≥ 0
         hi = np.maximum(np.linalg.norm(ey, axis=1), lo)  # G(hi) ≤ 0
         for _ in range(200):
-            mid = 0.5 * (lo + hi)
+            # geometric bisection: the root can be as small as ~a_min·y_min (down to the 1e-300 stand-in,
+            # for points inside past a centre of curvature on a symmetry plane), where halving would stall
+            mid = np.sqrt(lo) * np.sqrt(hi)
             g = np.sum((ey / (mid[:, None] + shift)) ** 2, axis=1) - 1.0
             pos = g > 0
             lo = np.where(pos, mid, lo)

@@ -125,3 +125,19 @@ def test_bad_inputs():
         Ellipsoid((1.0, 0.0, 1.0))
     with pytest.raises(ValueError, match="number of samples n must be an integer >= 1, got 0"):
         Sphere().sample(0, np.random.default_rng())
+
+
+@pytest.mark.parametrize("q", [(0.7, 0.0, 0.0), (0.7, 0.0, 1e-80), (0.0, 0.3, 0.0), (0.5, -0.2, 0.0),
+                               (0.0, 0.0, 0.0), (0.95, 0.1, 0.0), (1.3, 0.0, 0.0)])
+def test_ellipsoid_foot_point_is_the_closest_point_on_symmetry_planes(q):
+    """Inside, on a symmetry plane, past a centre of curvature, the closest point leaves the plane
+    (Eberly's special case). Truth: the minimum distance over a dense sampling of the surface (the
+    sampling's spacing ~3e-3 bounds its error by ~1e-5 in distance)."""
+    E = Ellipsoid((1.0, 0.7, 0.45))
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 2001), np.linspace(0, np.pi, 1001))
+    X = np.stack([np.cos(u) * np.sin(v), 0.7 * np.sin(u) * np.sin(v), 0.45 * np.cos(v)], -1).reshape(-1, 3)
+    brute = np.min(np.linalg.norm(X - np.asarray(q), axis=1))
+    fp = E.closest_point(np.array([q]))
+    assert abs(np.sum(fp.point[0] ** 2 / E.axes ** 2) - 1) < 1e-12
+    assert abs(abs(fp.distance[0]) - brute) < 2e-5
+    assert abs(np.linalg.norm(fp.point[0] - q) - brute) < 2e-5
