@@ -1,0 +1,171 @@
+"""Every number notebook 04 quotes, against independent truth: the truncation orders of the motions
+(2 and 3), finite differences of the true objective (the exact Hessian), the library's iterates (the
+loop written out), rates predicted in the notebook from the matrices at the optimum (measured within
+10 %), quadratic orders (fitted order >= 1.8), the Wilson interval recomputed from its closed form
+(standard library only), ICP's rate recomputed from M and H built here, and identities between the
+paired counts. The last test checks that no recorded claim goes untested.
+
+Exercise 04 (solutions/04_quadratic_registration.ipynb) records no claims; its "See it work" is graded
+by tests/exercises and tests/grading."""
+
+from __future__ import annotations
+
+import math
+from statistics import NormalDist
+
+import numpy as np
+import pytest
+from scipy.linalg import eigh
+
+from course.claims import claims_of
+
+LECTURE = "notebooks/04_quadratic_registration.ipynb"
+
+
+@pytest.fixture(scope="module")
+def lecture(executed):
+    return claims_of(executed(LECTURE).notebook)
+
+
+def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval, closed form: (p + z²/2n ± z √(p(1−p)/n + z²/4n²)) / (1 + z²/n)."""
+    z = NormalDist().inv_cdf(0.5 + confidence / 2)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half
+
+
+def test_wilson_formula_on_known_values():
+    # Wilson (1927) / Agresti & Coull (1998), Table: 0 of 20 -> [0, 0.161], 10 of 20 -> [0.299, 0.701]
+    assert wilson(0, 20)[0] == pytest.approx(0.0, abs=1e-12)
+    assert wilson(0, 20)[1] == pytest.approx(0.1611, abs=1e-4)
+    assert wilson(10, 20) == pytest.approx((0.2993, 0.7007), abs=1e-4)
+
+
+# -- §2 the derivation, checked ----------------------------------------------------------------------
+def test_motion_truncation_orders(lecture):
+    # exp(C)x = x + v + a/2 + O(|C|³): the first-order motion misses O(|C|²), the second-order O(|C|³)
+    assert lecture["motion_slope_first"] == pytest.approx(2.0, abs=0.1)
+    assert lecture["motion_slope_second"] == pytest.approx(3.0, abs=0.1)
+
+
+def test_the_model_against_finite_differences(lecture):
+    assert lecture["model_gradient_error"] < 1e-6                 # central differences, h = 1e-5
+    assert lecture["hessian_error_newton"] < 1e-5                 # central differences, h = 1e-3: O(h²)
+    for dropped in ("hessian_error_gn", "hessian_error_sdm"):      # the missing terms are O(residual), not round-off
+        assert lecture[dropped] > 1e-3 and lecture[dropped] > 100 * lecture["hessian_error_newton"], dropped
+    # outside a convex surface d > 0 and κ < 0, so α = dκ/(dκ − 1) lies in (0, 1): the clamp never acts
+    assert lecture["share_alpha_clamped"] == 0.0
+
+
+# -- §3 the loop -------------------------------------------------------------------------------------
+def test_the_loop_gives_the_library_iterates(lecture):
+    assert lecture["loop_vs_library"] < 1e-12
+
+
+def test_icp_and_the_f_inf_step_agree_to_second_order(lecture):
+    gap, size = lecture["icp_vs_f_inf"]
+    assert 0 < gap < 10 * size**2 and gap < 0.2 * size
+
+
+# -- §4 zero residual -------------------------------------------------------------------------------
+def test_icp_rate_as_predicted(lecture):
+    measured, predicted = lecture["zero_icp_rate_measured"], lecture["zero_icp_rate_predicted"]
+    assert 0.9 < predicted < 1
+    assert abs((1 - measured) / (1 - predicted) - 1) < 0.1          # the speed 1 − rate within 10 %
+
+
+def test_zero_residual_newton_type_methods_are_quadratic(lecture):
+    assert set(lecture["zero_orders"]) == {"Gauss-Newton", "SDM", "Newton"}
+    assert all(q >= 1.8 for q in lecture["zero_orders"].values()), lecture["zero_orders"]
+
+
+# -- §5 non-zero residual -------------------------------------------------------------------------------
+@pytest.mark.parametrize("method", ["gn", "sdm"])
+def test_linear_rates_as_predicted_and_growing_with_the_residual(lecture, method):
+    predicted, measured = np.array(lecture[f"{method}_rate_predicted"]), np.array(lecture[f"{method}_rate_measured"])
+    assert len(predicted) == len(measured) == len(lecture["offsets"]) >= 3
+    assert np.all(np.diff(lecture["offsets"]) > 0)
+    assert np.all((0 < predicted) & (predicted < 1))
+    assert np.all(np.abs(measured / predicted - 1) < 0.1), (measured, predicted)
+    assert np.all(np.diff(predicted) > 0) and np.all(np.diff(measured) > 0)
+
+
+def test_orders_at_non_zero_residual(lecture):
+    assert np.allclose(lecture["gn_order_nonzero"], 1.0, atol=0.1)   # linear
+    assert min(lecture["newton_order_nonzero"]) >= 1.8               # quadratic
+    assert len(lecture["newton_order_nonzero"]) == len(lecture["offsets"])
+
+
+# -- §6 update rule vs model -----------------------------------------------------------------------
+def test_the_update_rule_does_not_change_the_rate(lecture):
+    rates = lecture["update_rates"]
+    assert set(rates) == {"exp", "second", "first"}
+    gn_at_01 = lecture["gn_rate_predicted"][lecture["offsets"].index(0.1)]
+    for motion, r in rates.items():
+        assert r == pytest.approx(rates["exp"], rel=0.05), motion
+        assert r == pytest.approx(gn_at_01, rel=0.1), motion
+
+
+def test_second_order_motion_in_the_model_makes_it_newton(lecture):
+    assert lecture["model_order"] >= 1.8
+
+
+# -- §7 far starts -------------------------------------------------------------------------------------
+def test_basin_counts_and_wilson_intervals(lecture):
+    n, angles = lecture["basin_starts"], lecture["basin_angles"]
+    assert n >= 20 and len(angles) >= 2
+    counts, intervals = lecture["basin_converged"], lecture["basin_wilson"]
+    assert set(counts) == set(intervals) and any("ICP" in m for m in counts)
+    for m, ks in counts.items():
+        assert len(ks) == len(angles) == len(intervals[m])
+        for k, (lo, hi) in zip(ks, intervals[m]):
+            assert 0 <= k <= n
+            assert (lo, hi) == pytest.approx(wilson(k, n), abs=1e-9), m
+            assert lo <= k / n <= hi
+
+
+def test_basin_paired_counts_and_ordering_are_consistent(lecture):
+    counts, paired = lecture["basin_converged"], lecture["basin_paired"]
+    gn, sdm, combo = (np.array(counts[m]) for m in ("Gauss-Newton", "SDM", "ICP ×6, then Gauss-Newton"))
+    # |A| − |B| = |A \ B| − |B \ A| on the same starts
+    assert np.array_equal(np.array(paired["SDM only"]) - paired["Gauss-Newton only"], sdm - gn)
+    assert np.array_equal(np.array(paired["combination only"]) - paired["Gauss-Newton, not the combination"], combo - gn)
+    for a, best in enumerate(lecture["basin_most"]):
+        assert counts[best][a] == max(c[a] for c in counts.values())
+
+
+def test_icp_rate_on_the_patch_recomputed(lecture):
+    """1 − λ_min(M⁻¹H), with M = Σ A_iᵀA_i (A_i = [I, −[x_i]×]) and H = Σ h_i h_iᵀ built here."""
+    from course.registration import HeightField
+
+    H = HeightField()
+    x = H.sample(100, np.random.default_rng(0))
+    n = H.closest_point(x).normal
+    h = np.hstack([n, np.cross(x, n)])
+    A = np.zeros((len(x), 3, 6))
+    A[:, :, :3] = np.eye(3)
+    A[:, :, 3:] = -np.array([[[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]] for p in x])
+    M = np.einsum("nki,nkj->ij", A, A)
+    rate = 1 - eigh(h.T @ h, M, eigvals_only=True)[0]
+    assert lecture["basin_icp_rate"] == pytest.approx(rate, rel=1e-9)
+    assert lecture["basin_icp_iterations"] == pytest.approx(math.log(1e-3 / lecture["basin_angles"][0]) / math.log(rate), rel=1e-9)
+    assert lecture["basin_icp_iterations"] > 100                   # "thousands": far beyond any budget of the study
+
+
+# -- §9 degenerate shapes ----------------------------------------------------------------------------
+def test_cylinder_registered_in_the_observable_subspace(lecture):
+    assert lecture["cylinder_residual"] < 1e-9
+
+
+def test_every_lecture_claim_is_tested(lecture):
+    tested = {
+        "motion_slope_first", "motion_slope_second", "model_gradient_error", "hessian_error_gn", "hessian_error_sdm",
+        "hessian_error_newton", "share_alpha_clamped", "loop_vs_library", "icp_vs_f_inf", "zero_icp_rate_predicted",
+        "zero_icp_rate_measured", "zero_orders", "offsets", "gn_rate_predicted", "gn_rate_measured", "sdm_rate_predicted",
+        "sdm_rate_measured", "gn_order_nonzero", "newton_order_nonzero", "update_rates", "model_order", "basin_starts",
+        "basin_angles", "basin_converged", "basin_wilson", "basin_paired", "basin_most", "basin_icp_rate",
+        "basin_icp_iterations", "cylinder_residual",
+    }
+    assert set(lecture) == tested
