@@ -132,8 +132,14 @@ def test_basin_paired_counts_and_ordering_are_consistent(lecture):
     # |A| − |B| = |A \ B| − |B \ A| on the same starts
     assert np.array_equal(np.array(paired["SDM only"]) - paired["Gauss-Newton only"], sdm - gn)
     assert np.array_equal(np.array(paired["combination only"]) - paired["Gauss-Newton, not the combination"], combo - gn)
-    for a, best in enumerate(lecture["basin_most"]):
+    for a, (best, worst) in enumerate(zip(lecture["basin_most"], lecture["basin_fewest"])):
         assert counts[best][a] == max(c[a] for c in counts.values())
+        assert counts[worst][a] == min(c[a] for c in counts.values())
+    # what the prose reads off them: the combination converges from the most starts, Gauss–Newton alone from the
+    # fewest, and SDM brings home more starts that Gauss–Newton loses than the other way round
+    assert set(lecture["basin_most"]) == {"ICP ×6, then Gauss-Newton"}
+    assert set(lecture["basin_fewest"]) == {"Gauss-Newton"}
+    assert all(s > g for s, g in zip(paired["SDM only"], paired["Gauss-Newton only"]))
 
 
 def test_icp_rate_on_the_patch_recomputed(lecture):
@@ -165,7 +171,7 @@ def test_every_lecture_claim_is_tested(lecture):
         "hessian_error_newton", "share_alpha_clamped", "loop_vs_library", "icp_vs_f_inf", "zero_icp_rate_predicted",
         "zero_icp_rate_measured", "zero_orders", "offsets", "gn_rate_predicted", "gn_rate_measured", "sdm_rate_predicted",
         "sdm_rate_measured", "gn_order_nonzero", "newton_order_nonzero", "update_rates", "model_order", "basin_starts",
-        "basin_angles", "basin_converged", "basin_wilson", "basin_paired", "basin_most", "basin_icp_rate",
+        "basin_angles", "basin_converged", "basin_wilson", "basin_paired", "basin_most", "basin_fewest", "basin_icp_rate",
         "basin_icp_iterations", "cylinder_residual",
     }
     assert set(lecture) == tested
