@@ -1,0 +1,142 @@
+"""Every number notebook 08 quotes, against independent truth: the LQR's closed forms (optimal gain,
+gradient, Fisher matrix), the Bernoulli KL's Taylor expansion, fitted orders (cubic KL error, the
+N^{-1/2} Monte Carlo rate), predictions made in the notebook and orderings. The last test checks that
+no recorded claim goes untested."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.special
+
+from course.claims import claims_of
+from course.policy_gradient import lqr
+from course.policy_gradient.policies import LogisticPolicy
+
+LECTURE = "notebooks/08_natural_gradient.ipynb"
+EPS = 0.2            # the KL bound of Sections 4-5, as the notebook states it
+
+
+@pytest.fixture(scope="module")
+def lecture(executed):
+    return claims_of(executed(LECTURE).notebook)
+
+
+# -- §1 the KL's quadratic model --------------------------------------------------------------------
+def test_the_bernoulli_kl_has_the_cubic_term_the_prediction_uses():
+    # independent of the notebook: KL(σ(z) ‖ σ(z+Δ)) − ½A''Δ² → ⅙A'''Δ³ with A = log(1+eᶻ)
+    pol = LogisticPolicy(1, bias=False)
+    z, delta = 0.9, 1e-3
+    kl = float(pol.kl(np.array([z]), np.array([z + delta]), np.array([[1.0]]))[0])
+    s = scipy.special.expit(z)
+    cubic = (kl - 0.5 * s * (1 - s) * delta**2) / delta**3
+    assert cubic == pytest.approx(s * (1 - s) * (1 - 2 * s) / 6, rel=1e-2)
+
+
+def test_the_kl_is_quadratic_only_to_second_order(lecture):
+    assert lecture["kl_ratio_small"] == pytest.approx(1.0, abs=1e-3)
+    assert lecture["kl_ratio_large"] - 1 > 0.05                       # it IS an approximation
+    assert lecture["kl_error_order"] == pytest.approx(3.0, abs=0.1)   # fitted order of the error
+    assert lecture["kl_cubic_measured"] == pytest.approx(lecture["kl_cubic_predicted"], rel=0.02)
+    assert abs(lecture["kl_cubic_predicted"]) > 1e-3                  # the cubic term does not vanish here
+
+
+def test_the_gaussian_kl_is_exactly_quadratic(lecture):
+    assert lecture["gauss_kl_rel_error"] < 1e-9
+
+
+# -- §2 the estimates in the Fisher metric ------------------------------------------------------------
+def test_the_fisher_angle_is_invariant_and_the_euclidean_one_is_not(lecture):
+    assert lecture["f_angle_param_gap"] < 1e-8
+    assert lecture["euclid_param_gap"] > 10
+    # closed form: at θ = 0 the original LQR has F ≈ cI (κ < 1.05), so there the Euclidean angle is nearly the Fisher angle
+    F = lqr.fisher_matrix(lqr.default_lqr(), np.zeros(2))
+    assert np.linalg.cond(F) < 1.05
+    assert lecture["euclid_angle_original"] == pytest.approx(lecture["f_angle_median"], abs=0.5)
+    # the re-scaled units' Euclidean angle understates the small-N error
+    assert lecture["euclid_angle_rescaled"][0] < 0.5 * lecture["f_angle_median"][0]
+    assert np.linalg.cond(lqr.fisher_matrix(lqr.ill_conditioned_lqr(), np.zeros(2))) > 100
+
+
+def test_the_error_in_the_fisher_metric_falls_at_the_monte_carlo_rate(lecture):
+    rms, ns = np.array(lecture["f_error_rms"]), np.array(lecture["ng_roll_outs"])
+    assert ns.tolist() == [10, 30, 100, 300, 1000, 3000]
+    big = ns >= 100
+    slope = np.polyfit(np.log(ns[big]), np.log(rms[big]), 1)[0]
+    assert lecture["f_error_slope"] == pytest.approx(slope, abs=1e-9)
+    assert lecture["f_error_slope"] == pytest.approx(-0.5, abs=0.15)
+    assert rms[-1] < rms[0] / 5
+    angles = lecture["f_angle_median"]
+    assert max(angles[-2:]) < angles[0] / 5
+
+
+def test_the_kl_normalised_improvement_is_the_fisher_cosine(lecture):
+    imp = lecture["kl_improvement_median"]
+    assert all(v > 0.95 for v, n in zip(imp, lecture["ng_roll_outs"]) if n >= 100)
+    assert imp[-1] > imp[0]
+    assert lecture["improvement_vs_cos"] < 0.02                 # first-order theory, ε = 1e-3
+
+
+@pytest.mark.parametrize("units", ["rescaled", "original"])
+def test_the_vanilla_gradients_worth_matches_the_closed_form(lecture, units):
+    task = lqr.ill_conditioned_lqr() if units == "rescaled" else lqr.default_lqr()
+    g, F = lqr.return_gradient(task, np.zeros(2)), lqr.fisher_matrix(task, np.zeros(2))
+    cos_f = g @ g / np.sqrt((g @ F @ g) * (g @ np.linalg.solve(F, g)))
+    assert lecture[f"vanilla_improvement_{units}"] == pytest.approx(cos_f, abs=0.01)
+
+
+def test_the_vanilla_gradients_worth_depends_on_the_units(lecture):
+    assert abs(lecture["vanilla_improvement_rescaled"] - lecture["vanilla_improvement_original"]) > 0.01
+
+
+# -- §3 damping and the singular softmax Fisher ------------------------------------------------------
+def test_damping_interpolates_between_natural_and_vanilla(lecture):
+    assert lecture["damping_small_angle"] < 0.1
+    assert lecture["damping_large_angle"] < 0.1
+
+
+def test_the_softmax_fisher_is_singular_and_the_logistic_one_is_not(lecture):
+    assert lecture["softmax_eig_ratio"] < 1e-12
+    assert lecture["logistic_eig_ratio"] > 1e-6
+
+
+# -- §4 the bounce and the KL line search --------------------------------------------------------------
+def test_the_kl_line_search_converges_to_the_closed_form_optimum(lecture):
+    task = lqr.default_lqr()
+    assert np.allclose(lecture["exact_ls_theta"], lqr.optimal_theta(task), atol=1e-3)
+    J_star = lqr.optimal_return(task)
+    gap = (J_star - lqr.expected_return(task, np.array(lecture["exact_ls_theta"]))) / abs(J_star)
+    assert lecture["exact_ls_final_gap"] == pytest.approx(gap, rel=1e-6, abs=1e-14)
+    assert lecture["exact_ls_final_gap"] < 1e-8
+
+
+def test_the_fixed_kl_step_bounces(lecture):
+    assert lecture["exact_fixed_kl_min"] == pytest.approx(EPS, rel=1e-9)    # every step has KL ε
+    assert lecture["exact_fixed_floor"] > 1e-5
+    assert lecture["exact_fixed_floor"] > 1e3 * lecture["exact_ls_final_gap"]
+
+
+def test_with_samples_the_line_search_keeps_the_kl_but_not_below_the_noise_floor(lecture):
+    assert lecture["sampled_ls_max_kl"] <= EPS                  # every accepted step's sampled KL ≤ ε
+    assert lecture["sampled_fixed_max_kl"] > EPS
+    for rule in ("fixed", "ls"):
+        assert lecture[f"sampled_{rule}_floor"] > 10 * lecture["exact_fixed_floor"]   # the noise floor dominates
+    assert lecture["sampled_ls_floor"] > 0.5 * lecture["sampled_fixed_floor"]
+
+
+# -- §5 the loop -------------------------------------------------------------------------------------------
+def test_the_loop_gives_the_librarys_iterates(lecture):
+    assert lecture["loop_vs_library"] < 1e-10
+
+
+def test_every_lecture_claim_is_tested(lecture):
+    tested = {
+        "kl_ratio_small", "kl_ratio_large", "kl_error_order", "kl_cubic_measured", "kl_cubic_predicted",
+        "gauss_kl_rel_error", "ng_roll_outs", "euclid_angle_rescaled", "euclid_angle_original", "euclid_param_gap",
+        "f_angle_median", "f_angle_param_gap", "f_error_rms", "f_error_slope", "kl_improvement_median",
+        "improvement_vs_cos", "vanilla_improvement_rescaled", "vanilla_improvement_original", "damping_small_angle",
+        "damping_large_angle", "softmax_eig_ratio", "logistic_eig_ratio", "exact_fixed_floor", "exact_fixed_kl_min",
+        "exact_ls_final_gap", "exact_ls_theta", "sampled_fixed_floor", "sampled_ls_floor", "sampled_fixed_max_kl",
+        "sampled_ls_max_kl", "loop_vs_library",
+    }
+    assert set(lecture) == tested
