@@ -124,6 +124,9 @@ def test_with_samples_the_line_search_keeps_the_kl_but_not_below_the_noise_floor
     assert lecture["sampled_ls_floor"] > 0.5 * lecture["sampled_fixed_floor"]
     # four times the roll-outs: the floor is set by the step's KL, not by N
     assert 0.5 < lecture["sampled_ls_floor_400"] / lecture["sampled_ls_floor"] < 2
+    # near θ* the estimated direction is mostly noise: far worse than the same N gives at θ = 0 (Section 2)
+    assert lecture["floor_direction_angle"] > 30
+    assert lecture["floor_direction_angle"] > 3 * lecture["f_angle_median"][lecture["ng_roll_outs"].index(100)]
 
 
 # -- §5 the loop -------------------------------------------------------------------------------------------
@@ -139,6 +142,7 @@ def test_every_lecture_claim_is_tested(lecture):
         "improvement_vs_cos", "vanilla_improvement_rescaled", "vanilla_improvement_original", "damping_small_angle",
         "damping_large_angle", "softmax_eig_ratio", "logistic_eig_ratio", "exact_fixed_floor", "exact_fixed_kl_min",
         "exact_ls_final_gap", "exact_ls_theta", "sampled_fixed_floor", "sampled_ls_floor", "sampled_fixed_max_kl",
-        "sampled_ls_max_kl", "sampled_ls_floor_400", "loop_vs_library",
+        "sampled_ls_max_kl", "sampled_ls_floor_400", "floor_direction_angle",
+        "loop_vs_library",
     }
     assert set(lecture) == tested
