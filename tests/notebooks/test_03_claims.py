@@ -97,6 +97,12 @@ def test_the_loop_gives_the_library_iterates(lecture):
     assert lecture["loop_iterations"] < 60                            # it stopped on the tolerance
 
 
+def test_icp_stalls_on_the_scan_where_point_to_plane_does_not(lecture):
+    assert lecture["loop_last_step"] < 1e-12                          # a fixed point: the closest points repeated
+    assert lecture["icp_scan_error_deg"] > 1.0                        # of the initial 15 degrees
+    assert lecture["plane_scan_error_deg"] < lecture["icp_scan_error_deg"] / 20
+
+
 # -- §6 the rate -------------------------------------------------------------------------------------
 @pytest.mark.parametrize("prefix", ["rate", "sweep"])
 def test_measured_rates_are_the_predicted_ones(lecture, prefix):
@@ -142,12 +148,19 @@ def test_point_to_plane_is_quadratic_and_icp_linear(lecture):
     assert lecture["icp_iterations_to_tol_predicted"] > 50 * lecture["gn_iterations"]
 
 
+def test_far_from_the_surface_icp_gets_closer_and_point_to_plane_does_not(lecture):
+    assert lecture["far_icp_ratio"] < 1 < lecture["far_plane_ratio"]
+    assert lecture["far_icp_improved"] > lecture["far_plane_improved"]
+    assert lecture["far_icp_improved"] >= 6                          # of 8 starts
+
+
 def test_every_lecture_claim_is_tested(lecture):
     tested = {
         "pairs_closed_form", "svd_vs_scipy_deg", "quaternion_vs_svd_deg", "reflection_case", "det_naive", "det_fixed",
         "linearised_gap_slope", "loop_iterations", "library_iterations", "loop_vs_library", "rate_problem",
         "rate_shapes", "rate_predicted", "rate_measured", "gradient_half_rate", "sweep_shapes", "sweep_predicted",
         "sweep_measured", "revolution_unobservable", "revolution_rate", "gn_iterations", "gn_order",
-        "icp_error_at_gn_iterations", "icp_iterations_to_tol_predicted",
+        "icp_error_at_gn_iterations", "icp_iterations_to_tol_predicted", "loop_last_step", "icp_scan_error_deg",
+        "plane_scan_error_deg", "far_icp_ratio", "far_plane_ratio", "far_icp_improved", "far_plane_improved",
     }
     assert set(lecture) == tested
