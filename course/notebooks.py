@@ -13,7 +13,9 @@ from pathlib import Path
 
 import nbformat
 
-ROOT = Path(__file__).resolve().parents[1]
+from . import checkout
+
+ROOT = checkout() or Path.cwd()
 LECTURE_DIRS = ("notebooks",)
 
 
