@@ -64,7 +64,7 @@ def _reveal(targets: list[str], uid: int, gid: int, stage: str) -> None:
         children = sorted({Path(t).relative_to(blocked).parts[0] for t in targets
                            if _within(t, blocked) and t != blocked})
         staged = []
-        for number, child in enumerate(children):
+        for child in children:
             here = os.path.join(stage, f"{len(os.listdir(stage))}")
             source = os.path.join(blocked, child)
             is_dir = os.path.isdir(source)
@@ -107,7 +107,7 @@ def _build_view(setup: dict) -> None:
     iso.mount(None, "/", None, iso.MS_REC | iso.MS_PRIVATE)
     if setup.get("uid") is not None:
         _reveal(setup["needed"], setup["uid"], setup["gid"], setup["stage"])
-    scratch, stage = setup["scratch"], setup["stage"]
+    scratch = setup["scratch"]
     # /tmp last: the scratch folder itself may be under /tmp.
     binds = {"/dev/shm": os.path.join(scratch, "shm"), "/var/tmp": os.path.join(scratch, "tmp"),
              "/tmp": os.path.join(scratch, "tmp")}
@@ -127,8 +127,7 @@ def _build_view(setup: dict) -> None:
             iso.mount(source, target, None, iso.MS_BIND | recursive | iso.MS_NOSUID | iso.MS_NODEV)
     for here, path in carried:
         os.makedirs(path, exist_ok=True)
-        iso.mount(os.path.join("/tmp", here), path, None, iso.MS_MOVE)
-        os.rmdir(os.path.join("/tmp", here))
+        iso.mount(os.path.join("/tmp", here), path, None, iso.MS_MOVE)  # (an empty folder stays behind)
     for path in setup["hide"]:
         if os.path.isdir(path) and not os.path.islink(path):
             iso.mount("tmpfs", path, "tmpfs", iso.MS_NOSUID | iso.MS_NODEV | iso.MS_NOEXEC, "size=4k,mode=000")
@@ -161,6 +160,7 @@ def _enter_namespaces(setup: dict) -> None:
     iso.unshare(iso.NAMESPACES | (iso.CLONE_NEWUSER if setup["plan"]["userns"] else 0))
     if setup["plan"]["userns"]:
         iso.map_user(uid, gid)
+        iso.not_dumpable()
     # jupyter_client interrupts the kernel by signalling its whole process group: only the kernel
     # itself should see SIGINT.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -179,8 +179,7 @@ def _enter_namespaces(setup: dict) -> None:
 def _become_the_sandbox_user(setup: dict) -> None:
     uid, gid = setup.get("uid"), setup.get("gid")
     if uid is not None:
-        for cap in range(64):  # dropping from the bounding set needs CAP_SETPCAP: before the switch
-            iso._libc.prctl(iso.PR_CAPBSET_DROP, cap, 0, 0, 0)
+        iso.drop_bounding_set()
         os.setgroups([])
         os.setresgid(gid, gid, gid)
         os.setresuid(uid, uid, uid)
@@ -215,7 +214,8 @@ def _prepare() -> None:
     setup = json.loads(os.environ.pop("COURSE_SANDBOX"))
     for name in [k for k in os.environ if k.startswith(("JPY_", "IPY_"))]:
         del os.environ[name]  # JPY_PARENT_PID: ipykernel would exit, its parent being PID 1 here
-    iso.not_dumpable()
+    if not setup["plan"]["userns"]:
+        iso.not_dumpable()  # (in a user namespace: once its uid map is written, which needs dumpable)
     argv = sys.argv[1:]
     connection = Path(argv[argv.index("-f") + 1]).read_text()
     if setup["plan"]["namespaces"]:

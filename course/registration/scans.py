@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ._validation import as_points
-from .estimation import mesh_vertex_normals
-from .surfaces import Surface
+from ._validation import as_count, as_points, as_real, as_vector
+from .estimation import estimate_curvatures, mesh_vertex_normals
+from .surfaces import Surface, orient_right_handed, tangent_basis
+from .targets import PointCloudTarget
 
 __all__ = [
     "read_ply",
@@ -136,7 +137,9 @@ def look_at_camera(
 ) -> Camera:
     """Camera at ``position`` looking at ``target``; pinhole with horizontal field of view
     ``fov_deg``, or orthographic covering ``extent`` world units horizontally."""
-    position, target, up = (np.asarray(a, dtype=float) for a in (position, target, up))
+    position, target, up = (as_vector(a, 3, name) for a, name in ((position, "position"), (target, "target"), (up, "up")))
+    width, height = as_count(width, "width", 1), as_count(height, "height", 1)
+    fov_deg = as_real(fov_deg, "fov_deg", positive=True, below=180.0)
     fwd = target - position
     if np.linalg.norm(fwd) == 0:
         raise ValueError("camera position and target coincide")
@@ -217,8 +220,7 @@ def depth_scan(
     ``camera``: the first hit along each pixel ray, plus N(0, noise²) along the ray (``rng`` required
     when noise > 0). Mesh normals interpolate the vertex normals (:func:`mesh_vertex_normals`)
     with the barycentric coordinates of the hit; surface normals are exact at the noise-free hit."""
-    if noise < 0:
-        raise ValueError(f"noise must be non-negative, got {noise}")
+    noise = as_real(noise, "noise", nonnegative=True)
     if noise > 0 and rng is None:
         raise ValueError("noise > 0 needs an explicit numpy Generator rng")
     if isinstance(shape, Surface):
@@ -299,14 +301,10 @@ def sample_mesh(
 def mesh_sample_target(
     vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator, k: int = 20
 ):
-    """A dense :class:`~course.registration.correspondences.PointCloudTarget` of n area-uniform mesh
+    """A dense :class:`~course.registration.targets.PointCloudTarget` of n area-uniform mesh
     samples with interpolated vertex normals and curvatures: the shape tensors Σ_j κ_j e_j e_jᵀ of the
     vertices (local quadric fit, :func:`estimation.mesh_curvatures`) are interpolated barycentrically,
     projected onto the tangent plane of the interpolated normal and eigen-decomposed."""
-    from .correspondences import PointCloudTarget
-    from .estimation import estimate_curvatures
-    from .surfaces import _orient_right_handed, tangent_basis
-
     V = as_points(vertices, "vertices", min_points=3)
     F = np.asarray(faces)
     vn = mesh_vertex_normals(V, F)
@@ -327,4 +325,4 @@ def mesh_sample_target(
     S2 = np.einsum("nai,nij,nbj->nab", Tb, Sn, Tb)
     kappa, q = np.linalg.eigh(0.5 * (S2 + np.swapaxes(S2, 1, 2)))
     dirs = q[:, 0, :, None] * t1[:, None, :] + q[:, 1, :, None] * t2[:, None, :]
-    return PointCloudTarget(pts, nrm, kappa, _orient_right_handed(dirs, nrm))
+    return PointCloudTarget(pts, nrm, kappa, orient_right_handed(dirs, nrm))
