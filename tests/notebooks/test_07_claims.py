@@ -196,3 +196,50 @@ def test_cartpole_variance_over_seeds_as_the_prose_says(lecture):
 
 def test_every_lecture_claim_is_tested(lecture):
     assert set(lecture) == LECTURE_TESTED
+
+
+# -- the exercise's "See it work" (solution notebook) ----------------------------------------------
+SOLUTION_CLAIMS = {"environment_matches_library", "baseline_ratio_measured", "your_loop_schedules", "best_step_simulated"}
+
+
+def _variance_ratio(theta=0.0, c=1.0, sigma=0.5, r0=5.0):
+    """Var[s r] / Var[s (r − b*)] for u ~ N(θ, σ²), r = r0 − (u − c)², by numerical quadrature (not the moments)."""
+    z = np.linspace(-12, 12, 200_001)
+    w = np.exp(-z**2 / 2) / np.sqrt(2 * np.pi) * (z[1] - z[0])
+    s, r = z / sigma, r0 - (theta + sigma * z - c) ** 2
+    b = np.sum(w * s**2 * r) / np.sum(w * s**2)
+    var = lambda y: np.sum(w * y**2) - np.sum(w * y) ** 2
+    return var(s * r) / var(s * (r - b))
+
+
+def test_the_exercise_environment_is_the_library_simulator(solution):
+    assert solution["environment_matches_library"] < 1e-12
+
+
+def test_the_baseline_ratio_is_predicted_and_measured(solution):
+    r = solution["baseline_ratio_measured"]
+    assert r["predicted"] == pytest.approx(_variance_ratio(), rel=1e-6)
+    assert r["measured"] == pytest.approx(r["predicted"], rel=0.1)     # 4000 batches: a few per cent
+
+
+def test_the_students_loop_behaves_as_the_lectures(solution, lecture):
+    late = solution["your_loop_schedules"]
+    # the same task, α = 0.01 and 20 roll-outs: the lecture's predicted floor (its second step size)
+    floor = lecture["floor_predicted"][1]
+    assert 0.4 < late["constant"] / floor < 2.5                        # 4 runs × 40 correlated iterations
+    assert late["summable"] > 5 * max(late["constant"], late["Robbins–Monro"])   # stopped short
+    assert 0.6 < late["summable"] / lecture["summable_end_point"]["predicted"] < 1.6
+
+
+def test_the_best_constant_step_is_where_the_student_predicts(solution):
+    b = solution["best_step_simulated"]
+    a = np.linspace(1e-5, 1.9 / 12, 200_001)                           # the closed form of Q4, c = 12, s² = 3, e0 = 0.45
+    q = (1 - 12 * a) ** 80
+    assert b["predicted"] == pytest.approx(np.min(6 * (q * 0.45**2 + (1 - q) * a * 3 / (12 * (2 - 12 * a)))), rel=1e-4)
+    # 100 000 simulated runs: the mean of e² to about 0.5 %
+    assert b["measured at your step"] == pytest.approx(b["predicted"], rel=0.03)
+    assert b["measured at your step"] <= 1.03 * b["best simulated on the grid"]   # no grid step does better
+
+
+def test_every_solution_claim_is_tested(solution):
+    assert set(solution) == SOLUTION_CLAIMS
