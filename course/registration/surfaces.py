@@ -265,16 +265,57 @@ class Cylinder(Surface):
         return _quadratic_first_root(np.sum(up * up, 1), np.sum(up * wp, 1), np.sum(wp * wp, 1) - self.radius**2)
 
 
+
+def _eberly_root(ey: np.ndarray, shift: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The root u in [lo, hi] of G(u) = Σ_i (ey_i / (u + shift_i))² − 1 (decreasing in u), per row.
+
+    Newton's method on φ(u) = 1 − (G(u) + 1)^(-1/2), which is exactly linear when one term dominates
+    (so it is fast both for ordinary points and when the root is as small as ~1e-300, for points inside
+    past a centre of curvature on a symmetry plane), kept inside the bracket [lo, hi] that every
+    evaluation shrinks; a step that would leave it is replaced by the geometric midpoint. Rows that have
+    not converged after 60 steps are finished by geometric bisection, which cannot fail.
+    """
+    eps = np.finfo(float).eps
+    lo, hi = lo.copy(), hi.copy()
+    u = lo.copy()
+    todo = np.arange(len(u))
+    for _ in range(60):
+        if todo.size == 0:
+            return u
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # far rows go to the midpoint
+            w2 = (ey[todo] / (u[todo, None] + shift)) ** 2
+            g1 = w2.sum(axis=1)
+            dg = -2.0 * (w2 / (u[todo, None] + shift)).sum(axis=1)
+            new = u[todo] - (1.0 - g1 ** -0.5) / (0.5 * g1 ** -1.5 * dg)
+        left = g1 > 1.0
+        lo[todo] = np.where(left, u[todo], lo[todo])
+        hi[todo] = np.where(left, hi[todo], u[todo])
+        outside = ~((new >= lo[todo]) & (new <= hi[todo]))
+        new = np.where(outside, np.sqrt(lo[todo]) * np.sqrt(hi[todo]), new)
+        done = np.abs(new - u[todo]) <= 4 * eps * new
+        u[todo] = new
+        todo = todo[~done]
+    for _ in range(200):  # geometric bisection for what Newton left
+        if todo.size == 0:
+            break
+        mid = np.sqrt(lo[todo]) * np.sqrt(hi[todo])
+        pos = np.sum((ey[todo] / (mid[:, None] + shift)) ** 2, axis=1) > 1.0
+        lo[todo] = np.where(pos, mid, lo[todo])
+        hi[todo] = np.where(pos, hi[todo], mid)
+        u[todo] = 0.5 * (lo[todo] + hi[todo])
+        todo = todo[~((hi[todo] - lo[todo]) <= 4 * eps * hi[todo])]
+    return u
+
 class Ellipsoid(Surface):
     """Axis-aligned ellipsoid Σ (x_i − c_i)²/a_i² = 1 with semi-axes ``axes``, outward normal.
 
     The foot point uses Eberly's method ("Distance from a point to an ellipse, an ellipsoid, or a
     hyperellipsoid"): reflect p into the first octant, then the foot point is
     ``x_i = a_i² y_i / (t + a_i²)`` where t is the unique root with t > −a_min² of
-    ``G(t) = Σ (a_i y_i / (t + a_i²))² − 1``, found by (vectorised, geometric) bisection, which cannot
-    fail. A coordinate that is exactly zero is replaced by 1e-300, which also covers Eberly's special
-    case (a point inside, on a symmetry plane, past the centre of curvature: its foot point leaves the
-    plane).
+    ``G(t) = Σ (a_i y_i / (t + a_i²))² − 1``, found by a safeguarded Newton iteration
+    (:func:`_eberly_root`). A coordinate that is exactly zero is replaced by 1e-300, which also covers
+    Eberly's special case (a point inside, on a symmetry plane, past the centre of curvature: its foot
+    point leaves the plane).
     """
 
     def __init__(self, axes=(1.0, 0.7, 0.45), center=(0.0, 0.0, 0.0)):
@@ -294,17 +335,7 @@ class Ellipsoid(Surface):
         ey = e * y
         lo = ey[:, k]  # G(u = a_min y_min) ≥ 0
         hi = np.maximum(np.linalg.norm(ey, axis=1), lo)  # G(hi) ≤ 0
-        for _ in range(200):
-            # geometric bisection: the root can be as small as ~a_min·y_min (down to the 1e-300 stand-in,
-            # for points inside past a centre of curvature on a symmetry plane), where halving would stall
-            mid = np.sqrt(lo) * np.sqrt(hi)
-            g = np.sum((ey / (mid[:, None] + shift)) ** 2, axis=1) - 1.0
-            pos = g > 0
-            lo = np.where(pos, mid, lo)
-            hi = np.where(pos, hi, mid)
-            if np.all((hi - lo) <= 4 * np.finfo(float).eps * hi):
-                break
-        u = 0.5 * (lo + hi)
+        u = _eberly_root(ey, shift, lo, hi)
         x = e2 * y / (u[:, None] + shift)
         x = np.where((p == 0) & (x < 1e-150), 0.0, x)  # undo the tiny stand-in for exact zeros
         return sign * x, u - e2[k]
