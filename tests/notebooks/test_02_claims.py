@@ -205,3 +205,29 @@ def test_every_lecture_claim_is_tested(lecture):
         "wolfe_rate_vs_best_fixed",
     }
     assert set(lecture) == tested
+
+
+# -- the exercise's "See it work" ------------------------------------------------------------------------
+def test_the_solution_measures_what_it_predicts(solution):
+    lam = _spectrum((1.0, 0.6, 0.4), n=100, seed=5)
+    predicted = solution["predicted_rates"]
+    assert predicted["step_one"] == pytest.approx(np.max(np.abs(1 - 2 * lam)), rel=1e-9)
+    assert predicted["best"] == pytest.approx((lam[-1] - lam[0]) / (lam[-1] + lam[0]), rel=1e-9)
+    measured = solution["measured_rates"]
+    assert measured["best_step"] == pytest.approx(1 / (lam[0] + lam[-1]), rel=1e-9)
+    assert _speed_gap(measured["loop"], predicted["step_one"]) < 0.10
+    assert _speed_gap(measured["best_fixed"], predicted["best"]) < 0.10
+    assert measured["best_fixed"] < measured["loop"]
+    # backtracking from s = 1 took s = 1 at every iteration: the poses are those of the fixed step 1
+    assert solution["loop_vs_step_one"] < 1e-12
+
+
+def test_on_the_plane_the_solution_halves_the_step(solution):
+    plane = solution["plane_run"]
+    assert plane["first_step"] == pytest.approx(0.5, abs=1e-9)
+    assert plane["rms_start"] > 0.01 and plane["rms_end"] < 1e-12
+    assert plane["iterations"] <= 10
+
+
+def test_every_solution_claim_is_tested(solution):
+    assert set(solution) == {"loop_vs_step_one", "measured_rates", "predicted_rates", "plane_run"}
