@@ -1,6 +1,6 @@
 """Grading speed: a correct submission, a student's self-check, and a class on all cores.
 
-    python benchmarks/grading.py [--class-size 100] [--exercise NAME] [--repeat 3] [--serial]
+    python benchmarks/grading.py [--class-size 100] [--exercise NAME] [--rows NAME ...] [--repeat 3] [--serial]
 
 Prints, for each exercise's solution, the time to grade it (``grader.grade``, sandbox included;
 target at most 5 s) next to the time nbclient takes to just execute the same notebook in a fresh
@@ -11,7 +11,11 @@ the review found 3.5 s of every check spent importing rfc3987_syntax through nbf
 class of copies (half solutions, half untouched exercises) graded with one worker per core
 (target: 100 submissions in at most 150 s on 2 cores), and with ``--serial`` with one worker too.
 Each time is the best of ``--repeat`` runs (the machine is shared: the best run is the least
-disturbed one).
+disturbed one). The load average is printed at the start and at the end: figures taken on a loaded
+machine are read against it and against the nbclient peer of the same run.
+
+Targets (issue 10): grading a correct submission at most 5 s, ``course check`` at most 3 s, a
+class of 100 at most 150 s on 2 cores; each row says whether it met its target.
 """
 
 from __future__ import annotations
@@ -30,6 +34,16 @@ from course import authoring
 from course.grading import grader, isolation, release
 
 ROOT = Path(__file__).resolve().parents[1]
+GRADE_TARGET, CHECK_TARGET, CLASS_TARGET = 5.0, 3.0, 150.0  # seconds; the class target is for 100 on 2 cores
+
+
+def load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"load average {one:.2f}, {five:.2f}, {fifteen:.2f} on {os.cpu_count()} cores"
+
+
+def verdict(seconds: float, target: float) -> str:
+    return "met" if seconds <= target else "over"
 
 
 def sources() -> tuple[Path, Path]:
@@ -75,16 +89,21 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--class-size", type=int, default=100)
     parser.add_argument("--exercise", default=None, help="exercise for the class run (default: the first)")
+    parser.add_argument("--rows", nargs="*", default=None, help="exercises of the per-exercise table (default: all)")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--serial", action="store_true", help="also grade the class with a single worker")
     args = parser.parse_args()
     sol, ex = sources()
     plan = isolation.probe()
+    print(f"start: {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}, {load()}")
     print("\n".join(isolation.describe(plan)))
     seconds, nbformat_imported = cli_import_seconds()
     print(f"`course` command's own imports: {seconds:.2f} s (nbformat imported: {'yes' if nbformat_imported else 'no'})")
-    print(f"{'exercise':<28} {'grade a solution':>17} {'nbclient run':>13} {'ratio':>6} {'course check':>13} {'score':>9}")
+    print(f"{'exercise':<28} {'grade a solution':>17} {'nbclient run':>13} {'ratio':>6} {'course check':>13} {'score':>9}"
+          f"  targets: grade <= {GRADE_TARGET:g} s, check <= {CHECK_TARGET:g} s")
     for path in sorted(sol.glob("*.ipynb")):
+        if args.rows is not None and path.stem not in args.rows:
+            continue
         reports = []
         graded = best(args.repeat, lambda: reports.append(grader.grade(path, source_dir=sol, plan=plan)))
         peer = min(nbclient_seconds(path) for _ in range(args.repeat))
@@ -92,7 +111,8 @@ def main() -> None:
             [sys.executable, "-m", "course", "check", ex / path.name, "--source", ex], capture_output=True, check=False))
         report = reports[-1]
         print(f"{path.stem:<28} {graded:15.2f} s {peer:11.2f} s {graded / peer:5.2f}x {check:11.2f} s "
-              f"{report.score:4g} / {report.max_score:g}")
+              f"{report.score:4g} / {report.max_score:g}  grade {verdict(graded, GRADE_TARGET)}, check {verdict(check, CHECK_TARGET)}",
+              flush=True)
     name = args.exercise or sorted(sol.glob("*.ipynb"))[0].stem
     folder = Path(tempfile.mkdtemp(prefix="grading-class-"))
     paths = []
@@ -108,10 +128,13 @@ def main() -> None:
         results = grader.grade_many(paths, jobs=jobs, source_dir=sol, plan=plan)
         times[jobs] = time.monotonic() - started
         graded = sum(isinstance(r, grader.GradeReport) and r.graded for r in results)
+        target = CLASS_TARGET * args.class_size / 100 * 2 / jobs  # 150 s for 100 on 2 workers, pro rata
         print(f"class of {args.class_size} ({name}), {jobs} worker(s) on {cores} cores: {times[jobs]:7.1f} s wall, "
-              f"{times[jobs] / args.class_size:5.2f} s per submission, {graded} graded")
+              f"{times[jobs] / args.class_size:5.2f} s per submission, {graded} graded; "
+              f"target {target:g} s: {verdict(times[jobs], target)}", flush=True)
     if len(times) > 1:
         print(f"speed-up with {cores} workers: {times[1] / times[cores]:.2f}x")
+    print(f"end: {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}, {load()}")
 
 
 if __name__ == "__main__":

@@ -84,9 +84,12 @@ class Question:
 
     @property
     def reasons(self) -> list[str]:
+        """Why points were lost, the cause first: a question that could not be checked, then what
+        the submission did to its cells (a SyntaxError in the answer cell, an answer written into
+        the test cell), then the failed checks (which that cause made fail)."""
         found = [f"{c.name}: {c.reason}" for c in self.checks if not c.passed]
         extra = self.remarks if not self.passed else []
-        return ([self.problem] if self.problem else []) + found + extra
+        return ([self.problem] if self.problem else []) + extra + found
 
 
 @dataclass
@@ -149,7 +152,8 @@ class GradeReport:
                     points = c.points or 0.0
                     tests.append({"name": f"{q.grade_id}: {c.name}", "score": points if c.passed and not q.problem else 0.0,
                                   "max_score": points, "status": "passed" if c.passed and not q.problem else "failed",
-                                  "output": c.reason or ("passed" if not q.problem else q.problem), "visibility": c.visibility})
+                                  "output": "\n".join([*q.remarks, c.reason]) if c.reason else ("passed" if not q.problem else q.problem),
+                                  "visibility": c.visibility})
                 continue
             visibility = max((c.visibility for c in q.checks), key=fmt.VISIBILITIES.index, default="visible")
             tests.append({"name": f"{q.grade_id} (all checks must pass)", "score": q.points, "max_score": q.max_points,
@@ -295,9 +299,10 @@ def program(submission, source) -> tuple[list[tuple[int, str | None, str]], dict
         if src is not None and gid not in placed:
             if fmt.is_autograded(src):
                 if code.strip() not in (src["source"].strip(), fmt.clear_hidden_tests(src["source"]).strip()):
+                    answer = ", ".join(f"`{a}`" for a, q in _owners(source).items() if q == gid) or "the answer cell"
                     remarks.setdefault(gid, []).append(
-                        f"cell {index} carries the id of the test cell `{gid}` but holds other code, which was not run "
-                        "(checks always come from the instructor's copy); if it holds your answer, move it into the answer cell")
+                        f"error: cell {index} carries the id of the test cell `{gid}` but holds other code, which was not "
+                        f"run (checks always come from the instructor's copy); if it holds your answer, move it into {answer}")
                 continue
             placed[gid] = len(out)
             out.append((index, gid, src["source"] if fmt.is_locked(src) else code))

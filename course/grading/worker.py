@@ -114,9 +114,14 @@ class GradingPlugin:
 
     def pytest_collection_finish(self, session) -> None:
         """The checks are imported: keep their lines for the reasons, and delete their files before
-        any submission code runs."""
+        any submission code runs.
+
+        The lines are kept as linecache keeps code that has no file (mtime None): ``traceback``
+        calls ``linecache.checkcache``, which drops the entry of a file that no longer exists, and
+        a failed plain ``assert`` would then be reported as "check failed" without its line."""
         for path in self.folder.glob("*.py"):
-            linecache.updatecache(str(path))
+            lines = path.read_text().splitlines(keepends=True)
+            linecache.cache[str(path)] = (sum(map(len, lines)), None, lines, str(path))
         shutil.rmtree(self.folder, ignore_errors=True)
 
     def pytest_collectreport(self, report) -> None:

@@ -146,6 +146,12 @@ def test_program_takes_locked_cells_from_the_source_and_restores_deleted_cells()
     ]
     assert [g for _, g, _ in cells] == [None, "setup", "f_answer", "g_answer"]
     assert list(remarks) == ["f_tests"]  # a test cell holding other code: not run, but said
+    assert remarks["f_tests"][0].startswith("error: cell 2") and "move it into `f_answer`" in remarks["f_tests"][0]
+
+
+def test_the_student_is_the_folder_or_the_file_name():
+    assert grader.student_of(Path("class/ada/03_icp.ipynb"), ["03_icp"]) == "ada"  # Gradescope/nbgrader layout
+    assert grader.student_of(Path("class/bo_03.ipynb"), ["03_icp"]) == "bo_03"  # one file per student
 
 
 def _with_grade_cell(solutions: Path, folder: Path, code: str) -> Path:
@@ -175,6 +181,23 @@ def test_a_grade_cell_that_does_not_parse_is_refused_before_grading(warmup, tmp_
     src = _with_grade_cell(solutions, tmp_path / "src", "def test_typo(student:\n    pass")
     with pytest.raises(grader.GradingError, match=r"centroid_tests.*does not parse \(line 1"):
         grader.grade(solutions / "warmup.ipynb", source_dir=src)
+
+
+def test_a_plain_assert_fails_with_its_line_and_no_pytest_text(warmup, tmp_path):
+    """Review: pytest's assertion text leaked into reasons. A plain ``assert`` in a check fails with
+    its own line (or its message), never pytest's rewritten comparison ("+  where ...")."""
+    solutions, _ = warmup
+    src = _with_grade_cell(solutions, tmp_path / "src", (
+        "def test_plain(student):\n    assert student.centroid([[0.0, 0.0, 0.0], [2.0, 2.0, 2.0]]).tolist() == [1.0, 1.0, 2.0]\n\n"
+        "def test_plain_with_a_message(student):\n    c = student.centroid([[1.0, 2.0, 3.0]])\n"
+        "    assert c.sum() == 7.0, 'the centroid of one point is that point'\n"))
+    report = grader.grade(solutions / "warmup.ipynb", source_dir=src)
+    reasons = {c.name: c.reason for q in report.questions for c in q.checks if not c.passed}
+    assert reasons == {
+        "test_plain": "check failed: assert student.centroid([[0.0, 0.0, 0.0], [2.0, 2.0, 2.0]]).tolist() == [1.0, 1.0, 2.0]",
+        "test_plain_with_a_message": "the centroid of one point is that point",
+    }, report.text()
+    assert report.score == 3, report.text()
 
 
 def test_processes_a_submission_leaves_behind_are_killed(warmup, tmp_path):

@@ -3,6 +3,13 @@
 Each submission breaks one question (``centroid``) and answers the other (``rotation_z``)
 correctly: it must score exactly the rotation's 3 points, finish within its time limits, and say
 why the centroid lost its points. All are graded as one class, in parallel, as an instructor would.
+
+Only the submissions whose point is a time limit (they hang, or flood the output) are graded with
+a short per-call limit (CELL_TIMEOUT). The others are graded with the grader's default limit: what
+ends them is the memory cap, an exception or the kernel's death, never the clock, so their verdict
+does not depend on how loaded the machine is (with a 4 s limit for every call, a loaded machine
+once failed `growing_allocation` and `output_in_function` by the clock alone). They do not wait
+for their limit, so the generous limit costs no time.
 """
 
 from __future__ import annotations
@@ -11,6 +18,7 @@ import csv
 import json
 import shutil
 import time
+from datetime import datetime
 
 import nbformat
 import pytest
@@ -18,7 +26,7 @@ import pytest
 from course.grading import format as fmt
 from course.grading import grader
 
-CELL_TIMEOUT, NOTEBOOK_TIMEOUT = 4.0, 60.0
+CELL_TIMEOUT, NOTEBOOK_TIMEOUT = 4.0, 60.0  # for the submissions that run into a time limit
 ROTATION = 3.0
 
 # name -> (code for the centroid answer cell, words the reason must contain)
@@ -34,8 +42,8 @@ CASES = {
     "segfault": ("import ctypes\ndef centroid(points):\n    return ctypes.string_at(0)", "kernel died"),
     "sigkill_self": ("import os, signal\nos.kill(os.getpid(), signal.SIGKILL)", "no `centroid`"),
     "huge_allocation": ("import numpy as np\nhoard = np.ones(10**11)", "no `centroid`"),
-    # np.empty reserves address space without touching it: the cap fires at once, however loaded the
-    # machine (filling 2 GiB with np.ones took longer than the 4 s call limit on a busy machine).
+    # np.empty reserves address space without touching it: the memory cap fires at once, however
+    # loaded the machine (filling 2 GiB with np.ones took longer than a 4 s call limit on a busy one).
     "growing_allocation": ("import numpy as np\ndef centroid(points):\n    hoard = []\n    while True:\n        hoard.append(np.empty(10**8))", "MemoryError"),
     "megabytes_of_output": ("def centroid(points):\n    return points.sum(axis=0)\nprint('x' * 20_000_000)\nfor i in range(100_000):\n    print(i)", "wrong"),
     "output_in_function": ("def centroid(points):\n    print('y' * 20_000_000)\n    return None", "None"),
@@ -83,6 +91,13 @@ CASES = {
     "strings": ("def centroid(points):\n    return ['a', 'b', 'c']", "expected numbers"),
     "nan": ("import numpy as np\ndef centroid(points):\n    return np.full(3, np.nan)", "nan"),
 }
+
+
+#: the submissions that a time limit ends (or that flood the output, which a limit may cut short:
+#: `megabytes_of_output` defines its answer first, so a cut changes nothing)
+TIME_LIMITED = {"infinite_loop_at_top_level", "infinite_loop_in_function", "long_sleep", "sleep_in_function",
+                "ignores_interrupts", "megabytes_of_output"}
+assert TIME_LIMITED <= set(CASES)
 
 
 def _submission(exercise_nb, centroid_code: str | None):
@@ -142,13 +157,17 @@ def graded(warmup, tmp_path_factory):
     # A copy of the sources that one submission tries to delete: the rest of the class must still
     # be graded against them (and they are still there: the kernel cannot even see them).
     shutil.copytree(solutions, sources)
-    paths.sort(key=lambda p: p.stem != "deletes_the_sources")  # graded first
+    paths.sort(key=lambda p: p.stem != "deletes_the_sources")  # graded first (the other group after it)
+    timed = [p for p in paths if p.stem in TIME_LIMITED]
+    untimed = [p for p in paths if p.stem not in TIME_LIMITED]
     started = time.monotonic()
-    results = grader.grade_many(paths, jobs=2, source_dir=sources, exercise="warmup",
-                                cell_timeout=CELL_TIMEOUT, timeout=NOTEBOOK_TIMEOUT, memory=2 * 2**30)
+    results = {}
+    for group, limits in ((untimed, {}), (timed, {"cell_timeout": CELL_TIMEOUT, "timeout": NOTEBOOK_TIMEOUT})):
+        graded = grader.grade_many(group, jobs=2, source_dir=sources, exercise="warmup", memory=2 * 2**30, **limits)
+        results.update({p.stem: r for p, r in zip(group, graded)})
     elapsed = time.monotonic() - started
-    grader.write_gradebook(results, folder / "gradebook.csv")
-    return {p.stem: r for p, r in zip(paths, results)}, elapsed, folder / "gradebook.csv"
+    grader.write_gradebook(list(results.values()), folder / "gradebook.csv", ["warmup"])
+    return results, elapsed, folder / "gradebook.csv"
 
 
 STRUCTURAL = {"deleted_test_cells": "", "edited_test_cells": "", "deleted_answer_cell": "not done yet",
@@ -168,7 +187,27 @@ def test_hostile_submission_is_graded(graded, name):
     expected = CASES[name][1] if name in CASES else STRUCTURAL[name]
     assert expected.lower() in reasons.lower(), report.text()
     assert len(reasons) < 4000, "reasons are short"
-    assert report.seconds < NOTEBOOK_TIMEOUT + 30, report.text()
+    limit = NOTEBOOK_TIMEOUT if name in TIME_LIMITED else grader.DEFAULT_TIMEOUT
+    assert report.seconds < limit + 30, report.text()
+    if name not in TIME_LIMITED:
+        assert "time limit" not in report.text() and "did not return" not in report.text(), report.text()
+
+
+@pytest.mark.parametrize("name, cause", [
+    ("syntax_error", "your answer cell `centroid_answer` raised SyntaxError"),
+    ("answer_in_the_test_cell", "error: cell"),
+])
+def test_the_cause_comes_first(graded, name, cause):
+    """Review: a SyntaxError was a note about "cell 6", an answer written into the test cell was
+    reported as "not done yet". The cause is the question's first reason (the one the gradebook's
+    problems column shows), before the checks it made fail."""
+    results, _, gradebook = graded
+    question = next(q for q in results[name].questions if q.grade_id == "centroid_tests")
+    assert question.reasons[0].startswith(cause), question.reasons
+    if name == "answer_in_the_test_cell":
+        assert "move it into `centroid_answer`" in question.reasons[0]
+    row = next(r for r in csv.DictReader(open(gradebook)) if r["student"] == name)
+    assert row["problems"].startswith(f"centroid_tests: {cause}"), row["problems"]
 
 
 def test_edited_and_deleted_test_cells_still_run_every_check(graded):
@@ -182,5 +221,9 @@ def test_gradebook_has_a_row_per_submission(graded):
     results, _, gradebook = graded
     rows = list(csv.DictReader(open(gradebook)))
     assert len(rows) == len(results)
+    assert {r["student"] for r in rows} == set(results)  # the student id is the file's name
+    by_student = {r["student"]: r for r in rows}
+    assert "RuntimeError: first cell breaks" in by_student["exception"]["notes"]  # the notes are in it
+    assert all(datetime.fromisoformat(r["graded_at"]).tzinfo is not None and float(r["seconds"]) > 0 for r in rows)
     assert {float(r["total"]) for r in rows} == {ROTATION}
     assert all(float(r["rotation_tests"]) == ROTATION and float(r["centroid_tests"]) == 0 for r in rows)
