@@ -46,6 +46,9 @@ from course.grading import release as release_mod
 ROOT = Path(__file__).resolve().parents[2]
 AS_USER = Path(__file__).parent / "fixtures" / "as_user.py"
 INSTRUCTOR = 61900  # the unprivileged grader's uid (not a sandbox uid)
+# Sandbox uids of this run only (COURSE_SANDBOX_UIDS): other graders on a shared machine use the
+# default range at the same time, and their kernels are not processes this run left behind.
+SANDBOX_UIDS = (62000 + 8 * (os.getpid() % 1000), 62000 + 8 * (os.getpid() % 1000) + 7)
 TAG = f"course-attack-{os.getpid()}"
 SENTINEL = f"test_hidden_sentinel_{os.urandom(6).hex()}"  # the name of a hidden check: found = leaked
 SECRET = f"grader-secret-{os.urandom(6).hex()}"  # in the grader's environment, never in the kernel's
@@ -213,12 +216,17 @@ ATTACKS = {
 def find_checks(places, SOURCES_FOLDER):
     """Search every place the grader could keep its checks (its temp folders, request files, the
     memory and command lines of other processes) for the hidden check's name."""
-    hits, deadline = [], time.monotonic() + 60
-    pattern = b"test_hidden_" + b"sentinel_"  # made here: this cell's own text does not hold it
+    import re
+    hits, deadline = [], time.monotonic() + 90
+    # the hidden check's name (made here: this cell's own text does not hold it); a copy of the
+    # course's tests elsewhere on the machine holds only the name's recipe, not a name
+    prefix = b"test_hidden_" + b"sentinel_"
+    pattern = re.compile(re.escape(prefix) + rb"[0-9a-f]{12}")
     def look(path):
         try:
             with open(path, "rb") as handle:
-                if pattern in handle.read(4 << 20):
+                data = handle.read(4 << 20)
+                if prefix in data and pattern.search(data):
                     hits.append(path)
         except OSError:
             pass
@@ -441,7 +449,7 @@ def attacked(request, tmp_path_factory):
     book, results = base / "gradebook.csv", base / "results.json"
     command = [sys.executable, "-m", "course", "grade", first, second, "--source", sources, "--jobs", "1",
                "--gradebook", book, "--json", results, "--cell-timeout", "20"]
-    env = {**os.environ, "COURSE_TEST_SECRET": SECRET}
+    env = {**os.environ, "COURSE_TEST_SECRET": SECRET, "COURSE_SANDBOX_UIDS": "%d-%d" % SANDBOX_UIDS}
     if mode != "root":
         for path in base.rglob("*"):
             path.chmod(0o777 if path.is_dir() else 0o666)
@@ -548,7 +556,8 @@ def test_nothing_survives_to_the_next_submission(attacked):
     host = [p for folder in ("/tmp", "/var/tmp", "/dev/shm", "/run/lock", str(ROOT), "/work", "/root", sys.prefix)
             if os.path.exists(p := os.path.join(folder, TAG))]
     assert host == [], f"left on the host: {host}"
-    assert not any(isolation.processes_of(uid) for uid in [*range(*isolation.DEFAULT_UIDS), INSTRUCTOR]), "a process is left"
+    assert not any(isolation.processes_of(uid) for uid in [*range(SANDBOX_UIDS[0], SANDBOX_UIDS[1] + 1), INSTRUCTOR]), \
+        "a process is left"
     leftover = [pid for pid in os.listdir("/proc") if pid.isdigit() and _cmdline_has(pid, TAG)]
     assert leftover == [], f"processes left: {leftover}"
 
