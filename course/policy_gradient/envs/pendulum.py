@@ -20,7 +20,31 @@ from gymnasium import spaces
 from ._validation import validate_box_action
 from .canvas import Canvas
 
-__all__ = ["PendulumSwingUpEnv"]
+__all__ = ["PendulumSwingUpEnv", "add_rod", "observation", "swing_up_reward", "GRAVITY"]
+
+GRAVITY = 9.81
+
+
+def add_rod(space: pymunk.Space, mass: float, length: float, phi: float, phidot: float) -> pymunk.Body:
+    """Add a rod pinned at its end to the origin (``PivotJoint``) at angle φ from upright, rate φ̇."""
+    m, l = mass, length
+    rod = pymunk.Body(m, m * l * l / 12.0)
+    rod.angle = phi
+    rod.position = (-0.5 * l * np.sin(phi), 0.5 * l * np.cos(phi))  # pivot at the origin, φ = 0 upright
+    rod.angular_velocity = phidot
+    rod.velocity = (-0.5 * l * np.cos(phi) * phidot, -0.5 * l * np.sin(phi) * phidot)
+    space.add(rod, pymunk.PivotJoint(space.static_body, rod, (0.0, 0.0)))
+    return rod
+
+
+def observation(phi: np.ndarray, phidot: np.ndarray, max_speed: float) -> np.ndarray:
+    """``(cos φ, sin φ, clip(φ̇))`` as float32, shape ``phi.shape + (3,)``."""
+    return np.stack([np.cos(phi), np.sin(phi), np.clip(phidot, -max_speed, max_speed)], axis=-1).astype(np.float32)
+
+
+def swing_up_reward(phi, phidot, action):
+    """``r = -(φ² + 0.1 φ̇² + 0.001 a²)`` with φ wrapped to [-π, π)."""
+    return -(phi**2 + 0.1 * phidot**2 + 0.001 * action**2)
 
 
 class PendulumSwingUpEnv(gym.Env):
@@ -46,16 +70,8 @@ class PendulumSwingUpEnv(gym.Env):
 
     def _build(self, phi: float, phidot: float) -> None:
         space = pymunk.Space()
-        space.gravity = (0.0, -9.81)
-        m, l = self.mass, self.length
-        rod = pymunk.Body(m, m * l * l / 12.0)
-        rod.angle = phi
-        rod.position = (-0.5 * l * np.sin(phi), 0.5 * l * np.cos(phi))  # pivot at the origin, φ = 0 upright
-        rod.angular_velocity = phidot
-        rod.velocity = (-0.5 * l * np.cos(phi) * phidot, -0.5 * l * np.sin(phi) * phidot)
-        joint = pymunk.PivotJoint(space.static_body, rod, (0.0, 0.0))
-        space.add(rod, joint)
-        self._space, self._rod = space, rod
+        space.gravity = (0.0, -GRAVITY)
+        self._space, self._rod = space, add_rod(space, self.mass, self.length, phi, phidot)
 
     def _state(self) -> tuple[float, float]:
         phi = (self._rod.angle + np.pi) % (2 * np.pi) - np.pi
@@ -63,7 +79,7 @@ class PendulumSwingUpEnv(gym.Env):
 
     def _obs(self) -> np.ndarray:
         phi, w = self._state()
-        return np.array([np.cos(phi), np.sin(phi), np.clip(w, -self.max_speed, self.max_speed)], dtype=np.float32)
+        return observation(np.array(phi), np.array(w), self.max_speed)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -78,7 +94,7 @@ class PendulumSwingUpEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         a = float(validate_box_action(action, self.action_space)[0])
         phi, w = self._state()
-        reward = -(phi**2 + 0.1 * w**2 + 0.001 * a**2)
+        reward = swing_up_reward(phi, w, a)
         h = self.dt / self.substeps
         for _ in range(self.substeps):
             self._rod.torque = self.max_torque * a  # pymunk clears forces and torques after each step

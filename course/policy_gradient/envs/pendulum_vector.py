@@ -1,0 +1,125 @@
+"""A batch of ``course/PendulumSwingUp-v0`` pendulums in one pymunk space (lecture §3 tasks).
+
+``gym.make_vec("course/PendulumSwingUp-v0", n, vectorization_mode="vector_entry_point")`` builds
+:class:`PendulumSwingUpVectorEnv`: the same rods, joints, torques, rewards and observations as
+:class:`~course.policy_gradient.envs.pendulum.PendulumSwingUpEnv`, but ``n`` independent rods share
+one ``pymunk.Space`` (they have no shapes, so they never interact), so one ``space.step`` advances
+them all and the Python overhead is paid once per batch instead of once per pendulum. Reset seeds
+sub-environment ``i`` with ``seed + i``, as ``SyncVectorEnv`` does, so a batch equals ``n`` single
+environments step for step (tests/policy_gradient/test_swing_up.py checks it).
+
+==================  =============================================================================
+Action space        ``Box(-1, 1, (n, 1), float32)``: torque ``τ = τ_max·a`` per pendulum
+Observation space   ``Box((n, 3), float32)``: ``(cos φ, sin φ, φ̇)``, φ from upright
+Reward              ``-(φ² + 0.1 φ̇² + 0.001 a²)`` per step, as the single environment
+Start state         ``φ ~ U(-π, π)``, ``φ̇ ~ U(-1, 1)``
+Episode end         truncated after ``max_episode_steps`` (200); never terminated
+Autoreset           next step (``AutoresetMode.NEXT_STEP``), as Gymnasium's ``CartPoleVectorEnv``
+==================  =============================================================================
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pymunk
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .pendulum import GRAVITY, PendulumSwingUpEnv, add_rod, observation, swing_up_reward
+
+__all__ = ["PendulumSwingUpVectorEnv"]
+
+
+class PendulumSwingUpVectorEnv(VectorEnv):
+    """``num_envs`` pymunk pendulum swing-ups stepped together (see the module docstring)."""
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, max_episode_steps: int = 200, render_mode: str | None = None,
+                 **physics: Any) -> None:
+        if not (int(num_envs) == num_envs and num_envs >= 1):
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if not (int(max_episode_steps) == max_episode_steps and max_episode_steps >= 1):
+            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+        if render_mode is not None:
+            raise ValueError("the batched pendulum does not render; use gym.make('course/PendulumSwingUp-v0', "
+                             "render_mode='rgb_array') for pictures")
+        template = PendulumSwingUpEnv(**physics)  # validates the physical parameters
+        self.num_envs, self.max_episode_steps, self.render_mode = int(num_envs), int(max_episode_steps), None
+        self.max_torque, self.dt, self.substeps = template.max_torque, template.dt, template.substeps
+        self.mass, self.length, self.max_speed = template.mass, template.length, template.max_speed
+        self.single_action_space = template.action_space
+        self.single_observation_space = template.observation_space
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._space = pymunk.Space()
+        self._space.gravity = (0.0, -GRAVITY)
+        self._rods: list[pymunk.Body | None] = [None] * self.num_envs
+        self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._prev_done = np.zeros(self.num_envs, dtype=bool)
+
+    def _place(self, i: int) -> None:
+        """(Re)draw pendulum i's start state from its own generator, as the single env's reset does."""
+        if self._rods[i] is not None:
+            self._space.remove(self._rods[i], *self._rods[i].constraints)
+        phi = float(self._rngs[i].uniform(-np.pi, np.pi))
+        w = float(self._rngs[i].uniform(-1.0, 1.0))
+        self._rods[i] = add_rod(self._space, self.mass, self.length, phi, w)
+        self._steps[i] = 0
+
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        angle = np.array([r.angle for r in self._rods])
+        return (angle + np.pi) % (2 * np.pi) - np.pi, np.array([r.angular_velocity for r in self._rods])
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        if seed is not None:
+            seeds = list(seed) if isinstance(seed, (list, tuple)) else [int(seed) + i for i in range(self.num_envs)]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed must be an int or {self.num_envs} ints, got {len(seeds)}")
+            self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        for i in range(self.num_envs):
+            self._place(i)
+        self._prev_done[:] = False
+        phi, w = self._state()
+        return observation(phi, w, self.max_speed), {}
+
+    def step(self, actions):
+        if self._rods[0] is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"actions must have shape {self.action_space.shape}, got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"actions must be finite, got {a.ravel()}")
+        if np.any(np.abs(a) > 1.0 + 1e-6):
+            raise ValueError(f"actions must lie in [-1, 1], got min {a.min():.3g}, max {a.max():.3g}")
+        a = np.clip(a[:, 0], -1.0, 1.0)
+        phi, w = self._state()
+        reward = swing_up_reward(phi, w, a)
+        torques = (self.max_torque * a).tolist()
+        h = self.dt / self.substeps
+        for _ in range(self.substeps):
+            for rod, tau in zip(self._rods, torques):
+                rod.torque = tau  # pymunk clears forces and torques after each step
+            self._space.step(h)
+        for rod in self._rods:
+            if abs(rod.angular_velocity) > self.max_speed:
+                rod.angular_velocity = float(np.sign(rod.angular_velocity) * self.max_speed)
+        self._steps += 1
+        truncated = self._steps >= self.max_episode_steps
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        for i in np.flatnonzero(self._prev_done):  # next-step autoreset
+            self._place(i)
+        reward[self._prev_done] = 0.0
+        truncated[self._prev_done] = False
+        self._prev_done = truncated.copy()
+        phi, w = self._state()
+        return observation(phi, w, self.max_speed), reward, terminated, truncated, {}
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._rods = [None] * self.num_envs

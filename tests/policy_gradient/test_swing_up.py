@@ -1,0 +1,106 @@
+"""The swing-up policy class (features.py) and the batched pymunk pendulum (envs/pendulum_vector.py)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import course.policy_gradient.envs  # noqa: F401  (registers course/...)
+from course.policy_gradient.envs.pendulum_vector import PendulumSwingUpVectorEnv
+from course.policy_gradient.features import FeaturePolicy, SwingUpFeatures, quadratic_features, upright_fraction
+from course.policy_gradient.policies import LinearGaussianPolicy
+from course.policy_gradient.rollouts import rollout_vector_env
+
+ENV = "course/PendulumSwingUp-v0"
+
+
+def test_vector_env_equals_single_envs_step_for_step():
+    """Same seeds, same actions: the batched env gives the observations, rewards and flags of n
+    independent single environments (SyncVectorEnv), through truncation and next-step autoreset."""
+    n = 4
+    fast = gym.make_vec(ENV, n, vectorization_mode="vector_entry_point")
+    ref = gym.make_vec(ENV, n, vectorization_mode="sync")
+    assert isinstance(fast.unwrapped, PendulumSwingUpVectorEnv)
+    assert fast.observation_space == ref.observation_space and fast.action_space == ref.action_space
+    o1, _ = fast.reset(seed=7)
+    o2, _ = ref.reset(seed=7)
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    for k in range(203):
+        a = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        s1, s2 = fast.step(a), ref.step(a)
+        np.testing.assert_allclose(s1[0], s2[0], atol=1e-5)
+        np.testing.assert_allclose(s1[1], s2[1], rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(s1[2], s2[2])
+        np.testing.assert_array_equal(s1[3], s2[3])
+        assert s1[3].all() == (k == 199)
+
+
+def test_vector_env_refuses_bad_input():
+    env = PendulumSwingUpVectorEnv(3)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros((3, 1)))
+    env.reset(seed=0)
+    for bad, match in [(np.zeros((2, 1)), "shape"), (np.full((3, 1), np.nan), "finite"), (np.full((3, 1), 2.0), r"\[-1, 1\]")]:
+        with pytest.raises(ValueError, match=match):
+            env.step(bad)
+    for kwargs, match in [({"num_envs": 0}, "num_envs"), ({"num_envs": 2, "mass": -1.0}, "positive"),
+                          ({"num_envs": 2, "render_mode": "rgb_array"}, "render")]:
+        with pytest.raises(ValueError, match=match):
+            PendulumSwingUpVectorEnv(**kwargs)
+
+
+def test_energy_feature_is_the_rods_energy():
+    """E - E_top from the observation matches ½ I_pivot φ̇² + m g h_c - m g l/2 computed from the pymunk
+    body (centre of mass height, I about the pivot by the parallel-axis theorem); pymunk's pivot joint
+    lets the rod's end drift from the origin by ~1e-4 of its length, hence the tolerance."""
+    env = gym.make(ENV).unwrapped
+    env.reset(seed=3)
+    for _ in range(20):
+        obs, *_ = env.step(np.array([0.7], dtype=np.float32))
+    rod = env._rod
+    m, l, g = env.mass, env.length, 9.81
+    i_pivot = rod.moment + m * (l / 2) ** 2
+    energy = 0.5 * i_pivot * rod.angular_velocity**2 + m * g * rod.position.y - m * g * l / 2
+    assert SwingUpFeatures().energy(obs) == pytest.approx(energy, rel=1e-3)
+
+
+def test_energy_pumping_feature_pumps():
+    """The policy u = φ₁ (pumping only) raises the energy of a rod hanging near the bottom: dE/dt = τφ̇
+    ∝ (E_top - E) φ̇² ≥ 0 until E reaches E_top."""
+    feats = SwingUpFeatures()
+    pol = FeaturePolicy(feats, LinearGaussianPolicy.with_std(3, 1, 0.1))
+    env = gym.make_vec(ENV, 8, vectorization_mode="vector_entry_point")
+    traj = rollout_vector_env(env, pol, np.array([3.0, 0.0, 0.0]), np.random.default_rng(0), deterministic=True)
+    e = feats.energy(traj.states)
+    assert np.median(e[:, -20:].mean(axis=1)) > np.median(e[:, :5].mean(axis=1)) + 3.0
+    assert np.all(e[:, -20:].mean(axis=1) > -1.0)
+
+
+def test_feature_policy_delegates_to_the_inner_policy():
+    feats = SwingUpFeatures()
+    inner = LinearGaussianPolicy.with_std(3, 1, 0.3)
+    pol = FeaturePolicy(feats, inner)
+    x = np.random.default_rng(0).standard_normal((5, 7, 3))
+    theta, u = np.array([1.0, -2.0, 0.5]), np.random.default_rng(1).standard_normal((5, 7, 1))
+    phi = feats(x)
+    assert phi.shape == (5, 7, 3) and pol.n_params == 3 and pol.n_obs == 3
+    np.testing.assert_array_equal(pol.grad_log_prob(theta, x, u), inner.grad_log_prob(theta, phi, u))
+    np.testing.assert_array_equal(pol.mode(theta, x), inner.mode(theta, phi))
+    np.testing.assert_array_equal(pol.fisher(theta, x), inner.fisher(theta, phi))
+    with pytest.raises(ValueError, match="inputs"):
+        FeaturePolicy(feats, LinearGaussianPolicy.with_std(4, 1, 0.3))
+    with pytest.raises(ValueError, match="positive"):
+        SwingUpFeatures(max_torque=0.0)
+
+
+def test_quadratic_features_and_upright_fraction():
+    x = np.array([[1.0, 2.0]])
+    np.testing.assert_array_equal(quadratic_features(x), [[1.0, 2.0, 1.0, 2.0, 4.0]])
+    np.testing.assert_array_equal(quadratic_features(x, cross_terms=False), [[1.0, 2.0, 1.0, 4.0]])
+    up = np.tile([1.0, 0.0, 0.0], (1, 60, 1))
+    down = np.tile([-1.0, 0.0, 0.0], (1, 60, 1))
+    states = np.concatenate([up, down, up])
+    states[2, 5] = [0.0, 1.0, 0.0]  # 90° before the last 50 steps: still counted
+    assert upright_fraction(states, np.ones((3, 60))) == pytest.approx(2 / 3)
+    with pytest.raises(ValueError, match="last"):
+        upright_fraction(states, np.ones((3, 60)), last=61)
