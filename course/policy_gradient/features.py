@@ -22,19 +22,26 @@ __all__ = ["FeatureMap", "SwingUpFeatures", "FeaturePolicy", "quadratic_features
 
 
 class FeatureMap(Protocol):
-    """``φ: (..., n_obs) -> (..., n_features)``."""
+    """``φ: (..., n_states) -> (..., n_features)``."""
 
-    n_obs: int
+    n_states: int
     n_features: int
 
     def __call__(self, obs: np.ndarray) -> np.ndarray: ...
 
 
-def _obs(obs: np.ndarray, n_obs: int) -> np.ndarray:
+def _obs(obs: np.ndarray, n: int) -> np.ndarray:
     x = np.asarray(obs, dtype=float)
-    if x.ndim == 0 or x.shape[-1] != n_obs:
-        raise ValueError(f"observations must have last axis of length {n_obs}, got shape {x.shape}")
+    if x.ndim == 0 or x.shape[-1] != n:
+        raise ValueError(f"states must have a last axis of length {n}, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("states must be finite")
     return x
+
+
+def _n_inputs(policy: Policy) -> int | None:
+    """The policy's input dimension: ``n_states`` (second-edition name) or ``n_obs``."""
+    return getattr(policy, "n_states", getattr(policy, "n_obs", None))
 
 
 @dataclass(frozen=True)
@@ -58,7 +65,7 @@ class SwingUpFeatures:
     length: float = 1.0
     max_torque: float = 2.0
     gravity: float = GRAVITY
-    n_obs = 3  # (cos φ, sin φ, φ̇) ...
+    n_states = 3  # (cos φ, sin φ, φ̇) ...
     n_features = 3  # ... to (φ₁, φ₂, φ₃)
 
     def __post_init__(self) -> None:
@@ -101,13 +108,17 @@ class FeaturePolicy:
     inner: Policy
 
     def __post_init__(self) -> None:
-        n_in = getattr(self.inner, "n_obs", None)
+        n_in = _n_inputs(self.inner)
         if n_in != self.features.n_features:
             raise ValueError(f"the inner policy takes {n_in} inputs but the feature map gives {self.features.n_features}")
 
     @property
-    def n_obs(self) -> int:
-        return self.features.n_obs
+    def n_states(self) -> int:
+        return self.features.n_states
+
+    @property
+    def n_actions(self) -> int:
+        return getattr(self.inner, "n_actions", getattr(self.inner, "n_act", None))
 
     @property
     def n_params(self) -> int:

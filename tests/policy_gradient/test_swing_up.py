@@ -83,7 +83,7 @@ def test_feature_policy_delegates_to_the_inner_policy():
     x = np.random.default_rng(0).standard_normal((5, 7, 3))
     theta, u = np.array([1.0, -2.0, 0.5]), np.random.default_rng(1).standard_normal((5, 7, 1))
     phi = feats(x)
-    assert phi.shape == (5, 7, 3) and pol.n_params == 3 and pol.n_obs == 3
+    assert phi.shape == (5, 7, 3) and pol.n_params == 3 and pol.n_states == 3 and pol.n_actions == 1
     np.testing.assert_array_equal(pol.grad_log_prob(theta, x, u), inner.grad_log_prob(theta, phi, u))
     np.testing.assert_array_equal(pol.mode(theta, x), inner.mode(theta, phi))
     np.testing.assert_array_equal(pol.fisher(theta, x), inner.fisher(theta, phi))

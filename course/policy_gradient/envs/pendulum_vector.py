@@ -8,14 +8,26 @@ them all and the Python overhead is paid once per batch instead of once per pend
 sub-environment ``i`` with ``seed + i``, as ``SyncVectorEnv`` does, so a batch equals ``n`` single
 environments step for step (tests/policy_gradient/test_swing_up.py checks it).
 
-==================  =============================================================================
-Action space        ``Box(-1, 1, (n, 1), float32)``: torque ``τ = τ_max·a`` per pendulum
-Observation space   ``Box((n, 3), float32)``: ``(cos φ, sin φ, φ̇)``, φ from upright
-Reward              ``-(φ² + 0.1 φ̇² + 0.001 a²)`` per step, as the single environment
-Start state         ``φ ~ U(-π, π)``, ``φ̇ ~ U(-1, 1)``
-Episode end         truncated after ``max_episode_steps`` (200); never terminated
-Autoreset           next step (``AutoresetMode.NEXT_STEP``), as Gymnasium's ``CartPoleVectorEnv``
-==================  =============================================================================
+## Action Space
+``Box(-1, 1, (n, 1), float32)``: the torque ``τ = τ_max·a`` on each rod (``max_torque``, default 2 N·m).
+
+## Observation Space
+``Box((n, 3), float32)``: ``(cos φ, sin φ, φ̇)`` per rod, φ from upright, ``|φ̇| ≤ max_speed``.
+
+## Rewards
+``-(φ² + 0.1 φ̇² + 0.001 a²)`` per step, φ wrapped to [-π, π), as the single environment.
+
+## Starting State
+``φ ~ U(-π, π)``, ``φ̇ ~ U(-1, 1)``, drawn from sub-environment i's generator (seed + i).
+
+## Episode End
+Truncated after ``max_episode_steps`` (200), never terminated; next-step autoreset
+(``AutoresetMode.NEXT_STEP``: the step after the end returns the new start state with reward 0).
+
+## Arguments
+``num_envs``, ``max_episode_steps``, and the single environment's ``max_torque``, ``dt``,
+``substeps``, ``mass``, ``length``, ``max_speed`` (validated by it). No rendering (``render_mode``
+must be None; render a single environment).
 """
 
 from __future__ import annotations
@@ -24,7 +36,6 @@ from typing import Any
 
 import numpy as np
 import pymunk
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -32,6 +43,12 @@ from gymnasium.vector.utils import batch_space
 from .pendulum import GRAVITY, PendulumSwingUpEnv, add_rod, observation, swing_up_reward
 
 __all__ = ["PendulumSwingUpVectorEnv"]
+
+# the property accessors themselves: the same calls as ``rod.torque = τ`` / ``rod.angle`` without
+# pymunk's attribute-typing ``__setattr__`` wrapper, which costs half the time of a batch step
+_set_torque = pymunk.Body.torque.fset
+_angle = pymunk.Body.angle.fget
+_angular_velocity = pymunk.Body.angular_velocity.fget
 
 
 class PendulumSwingUpVectorEnv(VectorEnv):
@@ -73,8 +90,8 @@ class PendulumSwingUpVectorEnv(VectorEnv):
         self._steps[i] = 0
 
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
-        angle = np.array([r.angle for r in self._rods])
-        return (angle + np.pi) % (2 * np.pi) - np.pi, np.array([r.angular_velocity for r in self._rods])
+        angle = np.fromiter(map(_angle, self._rods), float, self.num_envs)
+        return (angle + np.pi) % (2 * np.pi) - np.pi, np.fromiter(map(_angular_velocity, self._rods), float, self.num_envs)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
@@ -105,10 +122,10 @@ class PendulumSwingUpVectorEnv(VectorEnv):
         h = self.dt / self.substeps
         for _ in range(self.substeps):
             for rod, tau in zip(self._rods, torques):
-                rod.torque = tau  # pymunk clears forces and torques after each step
+                _set_torque(rod, tau)  # pymunk clears forces and torques after each step
             self._space.step(h)
         for rod in self._rods:
-            if abs(rod.angular_velocity) > self.max_speed:
+            if abs(_angular_velocity(rod)) > self.max_speed:
                 rod.angular_velocity = float(np.sign(rod.angular_velocity) * self.max_speed)
         self._steps += 1
         truncated = self._steps >= self.max_episode_steps

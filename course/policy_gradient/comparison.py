@@ -1,0 +1,540 @@
+"""A fair comparison of the lecture's policy-gradient methods (lecture §3.2–§3.4, issue 9 item 6).
+
+Finite differences (§3.2), the vanilla likelihood-ratio gradient (GPOMDP, §3.3), the natural
+gradient with a sampled Fisher matrix (NPG, §3.4) and episodic Natural Actor-Critic (eNAC, §3.4),
+with basic random search (Mania et al. 2018) as the sanity baseline, are run on the same
+:class:`ComparisonTask`:
+
+* the same policy and start θ₀; roll-outs of the stochastic policy for the likelihood-ratio methods,
+  returns of the task's ``return_policy`` (greedy for the Gymnasium tasks) for FD and random search;
+* the same baseline for every likelihood-ratio method: GPOMDP and NPG use the task's ``baseline``
+  (per step), eNAC regresses on ``[ψ, 1, value_features(x₀)]`` — for ``baseline="state"`` the same
+  feature family (``[x, x²]``) at the start state;
+* the same number of roll-outs per iteration (``batch``; FD splits it over its 2I perturbed
+  batches, random search over its 2N directions) and the same budget of roll-outs;
+* the same evaluation: ``task.evaluate(θ)`` after every ``eval_every`` iterations (the closed-form J
+  of the LQR, or a fixed set of greedy episodes), never counted as training.
+
+Each method's step size (and a second knob: FD's perturbation size, NPG's damping, eNAC's ridge,
+random search's exploration) is chosen by :func:`tune` on *tuning* seeds and then fixed for the
+reported seeds. On the LQR a run has *reached* the 1 % gap when its gap stays below 1 % at every
+evaluation for a quarter of the budget (a curve that touches 1 % and bounces back has not); on the
+Gymnasium tasks when its greedy evaluation first meets the task's success criterion.
+:func:`compare` returns learning curves on a common grid of roll-outs (arrays for median and
+interquartile bands) and :func:`summary_table` prints median, IQR and seeds.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Literal, Sequence
+
+import numpy as np
+
+from . import training as T
+from .enac import enac_estimator
+from .likelihood_ratio import Baseline
+from .policies import Policy
+from .random_search import random_search_estimator
+from .trajectories import Trajectories
+
+__all__ = [
+    "METHODS",
+    "ComparisonTask",
+    "Run",
+    "MethodResult",
+    "fd_perturbations",
+    "run_method",
+    "tune",
+    "compare",
+    "summary_table",
+    "quantiles",
+    "speedup",
+]
+
+METHODS = ("finite differences", "vanilla", "NPG", "eNAC", "random search")
+Sampler = Callable[[np.random.Generator, int, bool], Callable[[np.ndarray], Trajectories]]
+
+
+@dataclass(frozen=True)
+class ComparisonTask:
+    """One task of the comparison, with everything every method shares.
+
+    ``make_sampler(rng, n, greedy)`` returns ``sample(θ)``: ``n`` roll-outs at θ drawn with ``rng``
+    (greedy: the policy's mode). ``evaluate(θ)`` is the common score (higher is better; e.g.
+    ``-(J* - J)/|J*|`` for the LQR); ``target`` the score a run must reach and keep. ``greedy_returns``:
+    FD and random search estimate returns from greedy roll-outs (the Gymnasium tasks) or from the
+    stochastic policy (the LQR, whose J is that of the stochastic policy). ``rollout_steps``: steps per
+    roll-out when it is fixed (LQR horizon, 1 for a throw), so budgets print in roll-outs; ``None``:
+    episodes end early (CartPole) and budgets are environment steps, capped by ``max_env_steps``
+    (training stops after the iteration that exceeds it, or after ``n_iterations``).
+
+    ``criterion="hold"`` (an optimisation target, the LQR's 1 % gap): a run reaches the target at the
+    first evaluation from which its score stays ≥ target at every evaluation for the next ``hold``
+    fraction of the budget (a run that touches the target and bounces back has not; the final score
+    shows the noise floor a fixed step leaves). ``criterion="first"`` (a task to solve, CartPole's 475): training stops at
+    the first evaluation ≥ target — that iterate solves the task — as in the SB3 zoo's protocol.
+    """
+
+    name: str
+    policy: Policy
+    theta0: np.ndarray
+    make_sampler: Sampler
+    evaluate: Callable[[np.ndarray], float]
+    target: float
+    batch: int
+    n_iterations: int
+    eval_every: int = 1
+    baseline: Baseline = "state"
+    value_features: Callable[[np.ndarray], np.ndarray] | None = None
+    greedy_returns: bool = True
+    rollout_steps: int | None = None
+    max_env_steps: int | None = None
+    criterion: Literal["hold", "first"] = "hold"
+    hold: float = 0.25
+    score_name: str = "score"
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not (int(self.batch) == self.batch and self.batch >= 1):
+            raise ValueError(f"batch must be a positive integer, got {self.batch!r}")
+        if not (int(self.n_iterations) == self.n_iterations and self.n_iterations >= 1):
+            raise ValueError(f"n_iterations must be a positive integer, got {self.n_iterations!r}")
+        if not (int(self.eval_every) == self.eval_every and 1 <= self.eval_every <= self.n_iterations):
+            raise ValueError(f"eval_every must be an integer in [1, n_iterations], got {self.eval_every!r}")
+        th = np.asarray(self.theta0, dtype=float)
+        if th.shape != (self.policy.n_params,) or not np.all(np.isfinite(th)):
+            raise ValueError(f"theta0 must be {self.policy.n_params} finite numbers, got shape {th.shape}")
+        if not np.isfinite(self.target):
+            raise ValueError(f"target must be finite, got {self.target}")
+        if not (0.0 <= self.hold < 1.0):
+            raise ValueError(f"hold must lie in [0, 1), got {self.hold}")
+        if self.criterion not in ("hold", "first"):
+            raise ValueError(f"criterion must be 'hold' or 'first', got {self.criterion!r}")
+
+    @property
+    def unit(self) -> str:
+        return "env steps" if self.rollout_steps is None else "roll-outs"
+
+    def to_units(self, env_steps) -> np.ndarray:
+        """Environment steps in the task's budget unit (roll-outs when their length is fixed)."""
+        s = np.asarray(env_steps, dtype=float)
+        return s if self.rollout_steps is None else s / self.rollout_steps
+
+
+@dataclass
+class Run:
+    """One training run: the scores at the evaluations and what they cost.
+
+    env_steps/scores: ``(E+1,)`` training environment steps and ``task.evaluate`` at θ₀ and after
+    every evaluated iteration; ``reached``: env steps from which the score stays ≥ target until the
+    end (None if it does not); ``diverged``: the iterate became non-finite (later scores are -inf).
+    """
+
+    method: str
+    seed: int
+    hyper: dict
+    env_steps: np.ndarray
+    scores: np.ndarray
+    reached: float | None
+    diverged: bool
+    wall_time: float
+    theta: np.ndarray
+
+    @property
+    def final(self) -> float:
+        return float(self.scores[-1])
+
+
+def fd_perturbations(task: ComparisonTask) -> int:
+    """Number I of finite-difference perturbations (and of random-search directions): the lecture's
+    I = 2K if the batch allows 2I ≥ 4K batches of at least one roll-out, else as many as it allows (≥ K)."""
+    k = task.policy.n_params
+    i = min(2 * k, task.batch // 2)
+    if i < k:
+        raise ValueError(f"a batch of {task.batch} roll-outs is too small for central differences in K = {k} "
+                         f"parameters (needs at least 2K = {2 * k})")
+    return i
+
+
+def _estimator_and_rule(task: ComparisonTask, method: str, hyper: dict, rng: np.random.Generator):
+    pol, k = task.policy, task.policy.n_params
+    if method in ("finite differences", "random search"):
+        i = fd_perturbations(task)
+        ret = task.make_sampler(rng, max(1, task.batch // (2 * i)), task.greedy_returns)
+        if method == "finite differences":  # central differences on I Gaussian directions: 2I batches
+            est = T.fd_estimator(ret, k, rng, scale=hyper["scale"], n_perturbations=i, method="central", kind="gaussian")
+        else:  # I antithetic directions, all kept (V1, b = N) unless hyper["top"]
+            est = random_search_estimator(ret, k, rng, n_directions=i, exploration=hyper["exploration"], top=hyper.get("top"))
+        return est, T.constant_step(hyper["alpha"])
+    sample = task.make_sampler(rng, task.batch, False)
+    if method == "vanilla":
+        return T.lr_estimator(sample, pol, "gpomdp", task.baseline), T.constant_step(hyper["alpha"])
+    if method == "NPG":
+        est = T.npg_estimator(sample, pol, "gpomdp", task.baseline, fisher_kind="per_step", normalize="trajectory",
+                              damping=hyper.get("damping", 1e-3))
+        return est, T.kl_step(hyper["epsilon"])
+    if method == "eNAC":
+        est = enac_estimator(sample, pol, ridge=hyper.get("ridge", 0.0), value_features=task.value_features)
+        return est, T.kl_step(hyper["epsilon"])
+    raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+
+
+def _budget(task: ComparisonTask) -> float:
+    """The training budget in env steps: ``max_env_steps``, else ``n_iterations × batch`` roll-outs."""
+    return float(task.max_env_steps or task.n_iterations * task.batch * (task.rollout_steps or 1))
+
+
+def run_method(task: ComparisonTask, method: str, hyper: dict, seed: int) -> Run:
+    """Train ``method`` with hyper-parameters ``hyper`` on ``task`` from θ₀ with ``seed`` (all of its
+    randomness); every method gets the same budget (``n_iterations × batch`` roll-outs, or
+    ``max_env_steps``). A run whose iterate becomes unusable is scored -∞ from then on."""
+    rng = np.random.default_rng(seed)
+    est, rule = _estimator_and_rule(task, method, hyper, rng)
+    budget = _budget(task)
+    t0 = time.perf_counter()
+    hist = None
+    with np.errstate(all="ignore"):
+        try:
+            hist = T.train(est, task.theta0, rule, task.n_iterations, evaluate=task.evaluate,
+                           target=task.target if task.criterion == "first" else None,
+                           eval_every=task.eval_every, max_env_steps=task.max_env_steps)
+            diverged = hist.diverged
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError, OverflowError):
+            diverged = True  # e.g. a singular system built from non-finite roll-outs
+    wall = time.perf_counter() - t0
+    steps, scores = [0.0], [float(task.evaluate(task.theta0))]
+    if hist is not None:
+        ev = np.asarray(hist.eval_return, dtype=float)
+        at = np.flatnonzero(~np.isnan(ev))
+        steps += np.asarray(hist.env_steps, dtype=float)[at].tolist()
+        scores += ev[at].tolist()
+    if diverged:
+        steps.append(max(float(budget), steps[-1]))
+        scores.append(-np.inf)
+    scores = np.where(np.isfinite(scores), scores, -np.inf)
+    if task.criterion == "first":
+        hit = np.flatnonzero((scores >= task.target) & (np.array(steps) <= budget))
+        reached = float(steps[hit[0]]) if hit.size else None
+    else:
+        reached = _reached(np.array(steps), scores, task.target, budget, task.hold)
+    theta = task.theta0 if hist is None else hist.theta
+    return Run(method, seed, dict(hyper), np.array(steps), scores, reached, bool(diverged), wall, np.asarray(theta))
+
+
+def _reached(steps: np.ndarray, scores: np.ndarray, target: float, budget: float, hold: float) -> float | None:
+    """Env steps of the first evaluation from which the score stays ≥ target for the next ``hold``
+    fraction of the budget (every evaluation in that window; the window must end within the run)."""
+    ok = scores >= target
+    window = hold * budget
+    for i in np.flatnonzero(ok):
+        inside = (steps >= steps[i]) & (steps <= steps[i] + window)
+        if steps[i] + window <= steps[-1] + 1e-9 and ok[inside].all():
+            return float(steps[i])
+    return None
+
+
+def _score(runs: Sequence[Run]) -> tuple[float, float]:
+    """Tuning objective, smaller is better: median env steps to reach the target (∞ if not reached),
+    then minus the median final score."""
+    reach = quantiles([np.inf if r.reached is None else r.reached for r in runs], 50)
+    return float(reach), -float(quantiles([r.final for r in runs], 50))
+
+
+_JOBS: list = []  # (task, method, hyper, seed) for the forked workers of _run_all
+
+
+def _run_job(i: int) -> Run:
+    return run_method(*_JOBS[i])
+
+
+def _run_all(jobs: list, n_jobs: int) -> list[Run]:
+    """``run_method`` on every job, in ``n_jobs`` forked processes (tasks hold closures and
+    environments, which fork copies and pickling could not); the results do not depend on n_jobs."""
+    global _JOBS
+    if n_jobs <= 1 or len(jobs) <= 1:
+        return [run_method(*job) for job in jobs]
+    import multiprocessing
+
+    _JOBS = jobs
+    try:
+        with multiprocessing.get_context("fork").Pool(min(n_jobs, len(jobs))) as pool:
+            return pool.map(_run_job, range(len(jobs)), chunksize=1)
+    finally:
+        _JOBS = []
+
+
+def tune(task: ComparisonTask, method: str, grid: dict[str, Sequence], seeds: Sequence[int],
+         n_jobs: int = 1) -> tuple[dict, list]:
+    """Grid search on *tuning* seeds: every combination of ``grid`` (e.g. ``{"alpha": [...], "scale": [...]}``)
+    is run on every seed; the best by :func:`_score` (median budget to reach the target, then median
+    final score) wins. Returns ``(best_hyper, [(hyper, (reach, -final)), ...])``."""
+    keys = list(grid)
+    hypers = [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
+    runs = _run_all([(task, method, h, s) for h in hypers for s in seeds], n_jobs)
+    table = [(h, _score(runs[i * len(seeds):(i + 1) * len(seeds)])) for i, h in enumerate(hypers)]
+    best = min(table, key=lambda t: t[1])[0]
+    return best, table
+
+
+@dataclass
+class MethodResult:
+    """All runs of one method on one task, and their learning curves on a common grid.
+
+    grid: ``(P,)`` training budget in the task's unit; curves: ``(n_seeds, P)`` score of the latest
+    evaluation at or before each grid point (a step function); ``median``/``q25``/``q75``: the bands.
+    """
+
+    method: str
+    hyper: dict
+    runs: list
+    grid: np.ndarray
+    curves: np.ndarray
+    steps_per_unit: float = 1.0
+    tuning: list = field(default_factory=list)
+
+    @property
+    def median(self) -> np.ndarray:
+        return quantiles(self.curves, 50, axis=0)
+
+    @property
+    def q25(self) -> np.ndarray:
+        return quantiles(self.curves, 25, axis=0)
+
+    @property
+    def q75(self) -> np.ndarray:
+        return quantiles(self.curves, 75, axis=0)
+
+    @property
+    def reached(self) -> np.ndarray:
+        """Budget (task unit) at which each seed reached the target for good; ∞ if it did not."""
+        return np.array([np.inf if r.reached is None else r.reached / self.steps_per_unit for r in self.runs], dtype=float)
+
+    @property
+    def finals(self) -> np.ndarray:
+        return np.array([r.final for r in self.runs])
+
+    @property
+    def seeds(self) -> list[int]:
+        return [r.seed for r in self.runs]
+
+
+_BIG = 1e300
+
+
+def quantiles(x, q, axis=None) -> np.ndarray:
+    """``numpy.percentile`` (linear interpolation) that keeps ±∞ (a run that never reached the target,
+    a diverged run's score): interpolating towards an infinite neighbour gives that infinity."""
+    v = np.percentile(np.clip(np.asarray(x, dtype=float), -_BIG, _BIG), q, axis=axis)
+    return np.where(v >= 1e-10 * _BIG, np.inf, np.where(v <= -1e-10 * _BIG, -np.inf, v))
+
+
+def _curve(run: Run, grid_steps: np.ndarray) -> np.ndarray:
+    idx = np.searchsorted(run.env_steps, grid_steps, side="right") - 1
+    return run.scores[np.clip(idx, 0, None)]
+
+
+def compare(
+    task: ComparisonTask,
+    seeds: Sequence[int],
+    hypers: dict[str, dict] | None = None,
+    grids: dict[str, dict] | None = None,
+    tuning_seeds: Sequence[int] = (),
+    methods: Sequence[str] = METHODS,
+    n_points: int = 50,
+    n_jobs: int = 1,
+) -> dict[str, MethodResult]:
+    """Run every method on ``seeds`` with fixed ``hypers[method]``, or with the best of
+    ``grids[method]`` found by :func:`tune` on ``tuning_seeds`` (which must not overlap ``seeds``).
+    ``n_jobs > 1`` runs the seeds (and the tuning grid) in that many forked processes.
+
+    Returns ``{method: MethodResult}``; all curves share the grid ``0 … budget`` (task units).
+    """
+    overlap = set(seeds) & set(tuning_seeds)
+    if overlap:
+        raise ValueError(f"tuning seeds must differ from the reported seeds; both contain {sorted(overlap)}")
+    out = {}
+    for method in methods:
+        tuning: list = []
+        if hypers is not None and method in hypers:
+            hyper = hypers[method]
+        elif grids is not None and method in grids:
+            if not tuning_seeds:
+                raise ValueError("tuning a grid needs tuning_seeds")
+            hyper, tuning = tune(task, method, grids[method], tuning_seeds, n_jobs)
+        else:
+            raise ValueError(f"no hyper-parameters or grid for {method!r}")
+        runs = _run_all([(task, method, hyper, s) for s in seeds], n_jobs)
+        budget = max(r.env_steps[-1] for r in runs)
+        grid_steps = np.linspace(0.0, budget, n_points)
+        curves = np.array([_curve(r, grid_steps) for r in runs])
+        out[method] = MethodResult(method, dict(hyper), runs, task.to_units(grid_steps), curves,
+                                   float(task.rollout_steps or 1), tuning)
+    return out
+
+
+def _iqr(x: np.ndarray) -> tuple[float, float, float]:
+    q = quantiles(x, [25, 50, 75])
+    return float(q[0]), float(q[1]), float(q[2])
+
+
+def speedup(results: dict[str, MethodResult], slow: str, fast: str) -> tuple[float, bool]:
+    """``median budget to reach (slow) / median budget to reach (fast)``; the flag says the ratio is a
+    lower bound (the slow method's median did not reach the target within the budget: its budget is used)."""
+    s, f = float(quantiles(results[slow].reached, 50)), float(quantiles(results[fast].reached, 50))
+    if not np.isfinite(f):
+        return float("nan"), False
+    if not np.isfinite(s):
+        return float(results[slow].grid[-1] / f), True
+    return float(s / f), False
+
+
+def _fmt(v: float, fmt: str) -> str:
+    return ("∞" if v > 0 else "-∞") if np.isinf(v) else fmt.format(v)
+
+
+def summary_table(task: ComparisonTask, results: dict[str, MethodResult], fmt: str = "{:.4g}") -> str:
+    """One line per method: seeds that reached the target, the budget they needed (median [IQR]; ∞ for
+    a seed that did not), the final score (median [IQR]) and the hyper-parameters used."""
+    first = next(iter(results.values()))
+    head = (f"{task.name}: target {task.score_name} ≥ {task.target:g} ({'first evaluation' if task.criterion == 'first' else 'held to the end'}); "
+            f"budget {task.to_units(_budget(task)):.0f} {task.unit}, {task.batch} roll-outs per iteration; seeds {first.seeds}")
+    rows = [head, f"  {'method':<19} {'reached':>7}  {'to reach, median [IQR] (' + task.unit + ')':<36} "
+                  f"{'final ' + task.score_name + ', median [IQR]':<40} hyper-parameters"]
+    for name, res in results.items():
+        r25, r50, r75 = _iqr(res.reached)
+        f25, f50, f75 = _iqr(res.finals)
+        reach = f"{_fmt(r50, fmt)} [{_fmt(r25, fmt)}, {_fmt(r75, fmt)}]"
+        final = f"{_fmt(f50, fmt)} [{_fmt(f25, fmt)}, {_fmt(f75, fmt)}]"
+        n_ok = int(np.isfinite(res.reached).sum())
+        rows.append(f"  {name:<19} {n_ok:>3}/{len(res.runs):<3}  {reach:<36} {final:<40} {res.hyper}")
+    return "\n".join(rows)
+
+
+# ----------------------------------------------------------------------------- the tasks
+def _start_state_features(x0: np.ndarray) -> np.ndarray:
+    """eNAC's critic features ``[x₀, x₀²]``: the family of the GPOMDP state baseline
+    (:func:`~course.policy_gradient.likelihood_ratio.state_baseline`) at the start state."""
+    from .features import quadratic_features
+
+    return quadratic_features(x0, cross_terms=False)
+
+
+def _env_sampler(env_id: str, policy: Policy, gamma: float, mode: str) -> Sampler:
+    """``make_sampler`` for a Gymnasium task: one vector env of ``n`` sub-environments per call."""
+    import gymnasium as gym
+
+    from .rollouts import rollout_vector_env
+
+    def make(rng: np.random.Generator, n: int, greedy: bool):
+        env = gym.make_vec(env_id, n, vectorization_mode=mode)
+        return lambda theta: rollout_vector_env(env, policy, theta, rng, gamma=gamma, deterministic=greedy)
+
+    return make
+
+
+def lqr_task(task, batch: int = 100, n_iterations: int = 300, eval_every: int = 1, target: float = 0.01,
+             theta0: np.ndarray | None = None) -> ComparisonTask:
+    """The LQR (lecture §3.1) with its own linear Gaussian policy; the score is minus the relative gap
+    ``-(J* - J(θ))/|J*|`` of the closed-form return, the target a gap of ``target`` (1 %)."""
+    from . import lqr
+    from .policies import LinearGaussianPolicy
+
+    pol = LinearGaussianPolicy(task.n_states, task.n_actions, task.W)
+    jstar = lqr.optimal_return(task)
+    if task.horizon is None:
+        raise ValueError("the comparison needs a finite-horizon LQR (roll-outs of fixed length)")
+
+    def evaluate(theta):
+        return -(jstar - lqr.expected_return(task, theta)) / abs(jstar)
+
+    return ComparisonTask(
+        name=f"LQR {task.name}", policy=pol, theta0=np.zeros(pol.n_params) if theta0 is None else theta0,
+        make_sampler=lambda rng, n, greedy: (lambda theta: lqr.simulate(task, theta, n, rng)),
+        evaluate=evaluate, target=-float(target), batch=batch, n_iterations=n_iterations, eval_every=eval_every,
+        baseline="state", value_features=_start_state_features, greedy_returns=False,
+        rollout_steps=task.horizon, score_name="-(J*-J)/|J*|",
+        info={"J*": jstar, "theta*": lqr.optimal_theta(task)})
+
+
+CARTPOLE_SCALE = np.array([2.4, 2.0, 0.21, 2.0])  # termination bounds of x and θ (12°), velocities ~2
+
+
+def cartpole_task(batch: int = 20, max_env_steps: int = 50_000, n_eval: int = 100, eval_seed: int = 12345,
+                  eval_every: int = 1) -> ComparisonTask:
+    """Gymnasium's CartPole-v1 with the logistic linear policy ``π(1|x) = σ(θᵀ[x/scale, 1])`` (K = 5);
+    the score is the mean return of ``n_eval`` greedy episodes from fixed start states, target 475."""
+    import gymnasium as gym
+
+    from .policies import LogisticPolicy
+    from .rollouts import evaluate_policy
+
+    pol = LogisticPolicy(4, obs_scale=CARTPOLE_SCALE)
+    eval_env = gym.make_vec("CartPole-v1", n_eval, vectorization_mode="vector_entry_point")
+
+    def evaluate(theta):
+        return float(evaluate_policy(eval_env, pol, theta, np.random.default_rng(eval_seed), n_eval).mean())
+
+    return ComparisonTask(
+        name="CartPole-v1", policy=pol, theta0=np.zeros(pol.n_params),
+        make_sampler=_env_sampler("CartPole-v1", pol, 1.0, "vector_entry_point"), evaluate=evaluate, target=475.0,
+        batch=batch, n_iterations=max_env_steps, eval_every=eval_every, baseline="state",
+        value_features=_start_state_features, greedy_returns=True, rollout_steps=None,
+        max_env_steps=max_env_steps, criterion="first", score_name="greedy return")
+
+
+def throw_task(batch: int = 24, n_iterations: int = 30, n_eval: int = 20, eval_seed: int = 12345, eval_every: int = 1,
+               target: float = -0.3, std: float = 0.3) -> ComparisonTask:
+    """``course/Throw-v0`` (pymunk, one motor-primitive throw per roll-out) with the linear Gaussian
+    policy of the normalised target distance, ``u ~ N(Θ[d, 1], σ²I)`` (6 primitive weights, K = 12);
+    the score is the mean greedy reward ``-miss - effort`` on ``n_eval`` fixed targets (1.5–4 m); the
+    target -0.3 means the ball lands within about 25 cm of the target on average."""
+    from . import envs  # noqa: F401  (registers course/...)
+    import gymnasium as gym
+
+    from .policies import LinearGaussianPolicy
+    from .rollouts import rollout_vector_env
+
+    pol = LinearGaussianPolicy.with_std(1, 6, std, bias=True)
+    eval_env = gym.make_vec("course/Throw-v0", n_eval, vectorization_mode="sync")
+
+    def evaluate(theta):
+        return float(rollout_vector_env(eval_env, pol, theta, np.random.default_rng(eval_seed), deterministic=True).returns.mean())
+
+    return ComparisonTask(
+        name="Throw-v0", policy=pol, theta0=np.zeros(pol.n_params),
+        make_sampler=_env_sampler("course/Throw-v0", pol, 1.0, "sync"), evaluate=evaluate, target=float(target),
+        batch=batch, n_iterations=n_iterations, eval_every=eval_every, baseline="state",
+        value_features=_start_state_features, greedy_returns=True, rollout_steps=1, criterion="first",
+        score_name="greedy reward")
+
+
+def swing_up_task(batch: int = 12, n_iterations: int = 40, n_eval: int = 20, eval_seed: int = 12345, eval_every: int = 2,
+                  target: float = 0.9, std: float = 0.3, gamma: float = 0.99) -> ComparisonTask:
+    """``course/PendulumSwingUp-v0`` with the Gaussian policy on :class:`~course.policy_gradient.features.SwingUpFeatures`
+    (energy pumping + gated balancing, K = 3). The score is the task measure
+    :func:`~course.policy_gradient.features.upright_fraction`: the fraction of ``n_eval`` greedy
+    episodes from fixed random start states that stay within 15° of upright for the last 50 steps
+    (2.5 s); the target is 0.9. Training returns are discounted with ``gamma``."""
+    from . import envs  # noqa: F401
+    import gymnasium as gym
+
+    from .features import FeaturePolicy, SwingUpFeatures, upright_fraction
+    from .policies import LinearGaussianPolicy
+    from .rollouts import rollout_vector_env
+
+    pol = FeaturePolicy(SwingUpFeatures(), LinearGaussianPolicy.with_std(3, 1, std))
+    eval_env = gym.make_vec("course/PendulumSwingUp-v0", n_eval, vectorization_mode="vector_entry_point")
+
+    def evaluate(theta):
+        tr = rollout_vector_env(eval_env, pol, theta, np.random.default_rng(eval_seed), deterministic=True)
+        return upright_fraction(tr.states, tr.masks)
+
+    return ComparisonTask(
+        name="PendulumSwingUp-v0", policy=pol, theta0=np.zeros(pol.n_params),
+        make_sampler=_env_sampler("course/PendulumSwingUp-v0", pol, gamma, "vector_entry_point"), evaluate=evaluate,
+        target=float(target), batch=batch, n_iterations=n_iterations, eval_every=eval_every, baseline="state",
+        value_features=_start_state_features, greedy_returns=True, rollout_steps=200, criterion="first",
+        score_name="upright fraction")

@@ -1,0 +1,94 @@
+"""The comparison harness: equal budgets, the reach criteria, tuning on other seeds, robust quantiles."""
+
+import numpy as np
+import pytest
+
+from course.policy_gradient import comparison as C
+from course.policy_gradient import lqr
+
+HYPERS = {"finite differences": {"alpha": 3e-3, "scale": 0.2}, "vanilla": {"alpha": 0.03}, "NPG": {"epsilon": 0.03},
+          "eNAC": {"epsilon": 0.03}, "random search": {"alpha": 0.1, "exploration": 0.2}}
+
+
+@pytest.fixture(scope="module")
+def small():
+    return C.lqr_task(lqr.default_lqr(), batch=40, n_iterations=12)
+
+
+def test_every_method_gets_the_same_budget_and_evaluation(small):
+    res = C.compare(small, seeds=[0, 1], hypers=HYPERS, n_points=7)
+    budget = small.n_iterations * small.batch  # roll-outs
+    jstar = lqr.optimal_return(lqr.default_lqr())
+    for name, r in res.items():
+        assert r.curves.shape == (2, 7) and r.grid[-1] <= budget
+        for run in r.runs:
+            used = run.env_steps[-1] / small.rollout_steps
+            assert 0.8 * budget <= used <= budget, (name, used)  # FD/RS: 2I batches of ⌊batch/2I⌋ roll-outs
+            # the score is the closed-form gap of the final iterate, the same function for every method
+            assert run.final == pytest.approx(-(jstar - lqr.expected_return(lqr.default_lqr(), run.theta)) / abs(jstar))
+        assert np.all(r.q25 <= r.median) and np.all(r.median <= r.q75)
+        np.testing.assert_array_equal(r.curves[:, 0], small.evaluate(small.theta0))
+
+
+def test_runs_are_deterministic_in_the_seed(small):
+    a = C.run_method(small, "eNAC", HYPERS["eNAC"], 5)
+    b = C.run_method(small, "eNAC", HYPERS["eNAC"], 5)
+    c = C.run_method(small, "eNAC", HYPERS["eNAC"], 6)
+    np.testing.assert_array_equal(a.scores, b.scores)
+    assert not np.array_equal(a.scores, c.scores)
+
+
+def test_parallel_runs_equal_serial_runs(small):
+    jobs = [(small, "vanilla", {"alpha": 0.03}, s) for s in (0, 1, 2)]
+    serial, parallel = C._run_all(jobs, 1), C._run_all(jobs, 2)
+    for a, b in zip(serial, parallel):
+        np.testing.assert_array_equal(a.scores, b.scores)
+
+
+def test_a_diverging_step_is_scored_minus_infinity_and_tuning_avoids_it(small):
+    run = C.run_method(small, "vanilla", {"alpha": 10.0}, 0)
+    assert run.diverged and run.final == -np.inf and run.reached is None
+    best, table = C.tune(small, "vanilla", {"alpha": [10.0, 0.03]}, seeds=[100])
+    assert best == {"alpha": 0.03} and len(table) == 2
+    with pytest.raises(ValueError, match="tuning seeds"):
+        C.compare(small, seeds=[0, 1], grids={"vanilla": {"alpha": [0.03]}}, tuning_seeds=[1, 2], methods=["vanilla"])
+
+
+def test_hold_and_first_criteria():
+    steps = np.arange(0, 101.0) * 10
+    scores = np.full(101, -1.0)
+    scores[30:] = 1.0
+    scores[50] = -1.0  # one bounce back
+    # held for a quarter of the budget: the first start whose window [s, s + 250] avoids step 500
+    assert C._reached(steps, scores, 0.0, 1000.0, 0.25) == 510.0
+    assert C._reached(steps, scores, 0.0, 1000.0, 0.5) is None  # 510 + 500 > the end of the run
+    assert C._reached(steps, np.full(101, 1.0), 0.0, 1000.0, 0.25) == 0.0
+
+
+def test_quantiles_keep_infinities():
+    np.testing.assert_array_equal(C.quantiles([1.0, 2.0, np.inf, np.inf], [25, 50, 75]), [1.75, np.inf, np.inf])
+    np.testing.assert_array_equal(C.quantiles([-np.inf, -np.inf, 1.0, 2.0], [25, 50, 75]), [-np.inf, -np.inf, 1.25])
+    assert C.quantiles([1.0, 2.0, 3.0, 4.0], 50) == 2.5
+
+
+def test_speedup_reports_a_lower_bound_when_the_slow_method_never_reaches(small):
+    res = C.compare(small, seeds=[0], hypers={"vanilla": {"alpha": 1e-6}, "NPG": {"epsilon": 0.03}},
+                    methods=["vanilla", "NPG"])
+    res["NPG"].runs[0].reached = 100.0 * small.rollout_steps  # as if NPG had reached at 100 roll-outs
+    ratio, bound = C.speedup(res, "vanilla", "NPG")
+    assert bound and ratio == pytest.approx(res["vanilla"].grid[-1] / 100.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [({"batch": 0}, "batch"), ({"n_iterations": 0}, "n_iterations"),
+                                           ({"eval_every": 20}, "eval_every")])
+def test_bad_task_parameters_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        C.lqr_task(lqr.default_lqr(), **{"n_iterations": 10, **kwargs})
+
+
+def test_fd_needs_a_batch_of_2k(small):
+    import dataclasses
+
+    tiny = dataclasses.replace(small, batch=3)
+    with pytest.raises(ValueError, match="too small"):
+        C.run_method(tiny, "finite differences", HYPERS["finite differences"], 0)
