@@ -8,7 +8,8 @@ sampled Fisher) and episodic Natural Actor-Critic (eNAC), with basic random sear
 (course.policy_gradient.comparison says exactly what is shared). For every task and method the step
 size (and FD's perturbation size, random search's exploration) is chosen from the grid below by
 ``comparison.tune`` on the tuning seeds 100 and 101; the table reports seeds 0-9 (disjoint). The grids
-were centred by hand from runs on the tuning seeds only.
+were centred by hand from earlier runs on the tuning seeds only (on the LQR with steps 1.5-2x apart
+around the best, the same resolution for vanilla, NPG and eNAC; a factor ~3 elsewhere).
 
 Prints, per task, the table (seeds that reached the target; budget to reach it, median [IQR]; final
 score, median [IQR]; the hyper-parameters tuning chose), the tuning grid's scores, and at the end the
@@ -37,23 +38,23 @@ def _grid(steps, key="alpha", **fixed):
 # task key -> (task factory, grids per method); step sizes log-spaced by ~3 or √10.
 TASKS = {
     "well": (lambda q: C.lqr_task(lqr.default_lqr(), n_iterations=150 if q else 300, eval_every=1),
-             {"finite differences": _grid([1e-3, 3e-3, 1e-2], scale=[0.05, 0.2]),
-              "vanilla": _grid([1e-3, 3e-3, 1e-2, 3e-2, 1e-1]),
-              "NPG": _grid([3e-3, 1e-2, 3e-2, 1e-1, 3e-1], key="epsilon"),
-              "eNAC": _grid([3e-3, 1e-2, 3e-2, 1e-1, 3e-1], key="epsilon"),
-              "random search": _grid([0.03, 0.1, 0.3], exploration=[0.05, 0.2])}),
+             {"finite differences": _grid([1e-3, 3e-3, 1e-2], scale=[0.1, 0.3]),
+              "vanilla": _grid([0.01, 0.02, 0.03, 0.05, 0.07]),
+              "NPG": _grid([0.005, 0.01, 0.02, 0.03, 0.05], key="epsilon"),
+              "eNAC": _grid([0.005, 0.01, 0.02, 0.03, 0.05], key="epsilon"),
+              "random search": _grid([0.03, 0.1, 0.3], exploration=[0.1, 0.3])}),
     "ill": (lambda q: C.lqr_task(lqr.ill_conditioned_lqr(), n_iterations=250 if q else 500, eval_every=5),
-            {"finite differences": _grid([1e-4, 3e-4, 1e-3], scale=[0.005, 0.05]),
-             "vanilla": _grid([1e-5, 3e-5, 1e-4, 3e-4, 1e-3]),
-             "NPG": _grid([3e-3, 1e-2, 3e-2, 1e-1, 3e-1], key="epsilon"),
-             "eNAC": _grid([3e-3, 1e-2, 3e-2, 1e-1, 3e-1], key="epsilon"),
-             "random search": _grid([3e-3, 1e-2, 3e-2], exploration=[0.005, 0.05])}),
+            {"finite differences": _grid([1e-5, 3e-5, 1e-4], scale=[0.005, 0.05]),
+             "vanilla": _grid([1e-5, 2e-5, 3e-5, 5e-5, 7e-5]),
+             "NPG": _grid([0.005, 0.01, 0.02, 0.03, 0.05], key="epsilon"),
+             "eNAC": _grid([0.005, 0.01, 0.02, 0.03, 0.05], key="epsilon"),
+             "random search": _grid([1e-2, 3e-2, 1e-1], exploration=[0.05, 0.2])}),
     "cartpole": (lambda q: C.cartpole_task(max_env_steps=15_000 if q else 30_000),
-                 {"finite differences": _grid([1e-3, 3e-3, 1e-2], scale=[0.1, 0.3]),
+                 {"finite differences": _grid([3e-4, 1e-3, 3e-3], scale=[0.3, 1.0]),
                   "vanilla": _grid([3e-3, 1e-2, 3e-2, 1e-1]),
-                  "NPG": _grid([1e-2, 3e-2, 1e-1, 3e-1], key="epsilon"),
-                  "eNAC": _grid([1e-2, 3e-2, 1e-1, 3e-1], key="epsilon"),
-                  "random search": _grid([0.1, 0.3, 1.0], exploration=[0.1, 0.3])}),
+                  "NPG": _grid([3e-3, 1e-2, 3e-2, 1e-1], key="epsilon"),
+                  "eNAC": _grid([3e-3, 1e-2, 3e-2, 1e-1], key="epsilon"),
+                  "random search": _grid([0.03, 0.1, 0.3], exploration=[0.1, 0.3])}),
     "swingup": (lambda q: C.swing_up_task(n_iterations=20 if q else 40),
                 {"finite differences": _grid([3e-3, 3e-2], scale=[0.3, 1.0]),
                  "vanilla": _grid([1e-2, 3e-2, 1e-1]),
@@ -133,9 +134,12 @@ def verdict(tasks: dict, results: dict) -> None:
             print(f"    {m:<19} final gap (J*-J)/|J*|: median {np.median(gaps):.2e}, IQR [{np.percentile(gaps, 25):.2e}, "
                   f"{np.percentile(gaps, 75):.2e}]; reached {int(np.isfinite(r.reached).sum())}/{len(r.runs)}")
     if "cartpole" in results:
-        res = results["cartpole"]
+        res, task = results["cartpole"], tasks["cartpole"]
         rs = res.get("random search")
-        print("  CartPole-v1 (env steps to a greedy 100-episode mean ≥ 475):")
+        guesses = np.random.default_rng(7).standard_normal((100, task.policy.n_params))
+        p_guess = np.mean([task.evaluate(th) >= task.target for th in guesses])
+        print(f"  CartPole-v1 (env steps to a greedy 100-episode mean ≥ 475); pure guessing: {p_guess:.0%} of 100 "
+              f"random θ ~ N(0, I) already score ≥ 475 on the evaluation episodes:")
         for m, r in res.items():
             q = C.quantiles(r.reached, [25, 50, 75])
             line = (f"    {m:<19} solved {int(np.isfinite(r.reached).sum())}/{len(r.runs)}, median {q[1]:.4g} [IQR {q[0]:.4g}, {q[2]:.4g}], "

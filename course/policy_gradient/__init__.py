@@ -9,7 +9,11 @@ Modules, one per idea of the lecture:
 * :mod:`.reparameterization` — §3.2 box, chain-rule Hessian, conditioning, invariance;
 * :mod:`.likelihood_ratio` — §3.3, REINFORCE and GPOMDP with baselines;
 * :mod:`.natural_gradient` — §3.4, Fisher matrix, regularised solve, KL step, line search;
+* :mod:`.enac` — §3.4, episodic Natural Actor-Critic: F⁻¹g by regression, no F formed;
+* :mod:`.random_search` — basic random search (Mania et al. 2018), the sanity baseline;
+* :mod:`.features` — feature maps for linear policies (the pendulum swing-up features);
 * :mod:`.training` — one training loop for all estimators, with its history;
+* :mod:`.comparison` — the fair comparison of all methods (tasks, tuning, learning curves);
 * :mod:`.envs` — pymunk tasks registered as ``course/Throw-v0`` and ``course/PendulumSwingUp-v0``.
 """
 

@@ -6,7 +6,8 @@ with basic random search (Mania et al. 2018) as the sanity baseline, are run on 
 :class:`ComparisonTask`:
 
 * the same policy and start θ₀; roll-outs of the stochastic policy for the likelihood-ratio methods,
-  returns of the task's ``return_policy`` (greedy for the Gymnasium tasks) for FD and random search;
+  returns of the greedy policy (``greedy_returns``: the Gymnasium tasks) or of the stochastic one
+  (the LQR, whose closed-form J is the stochastic policy's) for FD and random search;
 * the same baseline for every likelihood-ratio method: GPOMDP and NPG use the task's ``baseline``
   (per step), eNAC regresses on ``[ψ, 1, value_features(x₀)]`` — for ``baseline="state"`` the same
   feature family (``[x, x²]``) at the start state;
@@ -15,9 +16,11 @@ with basic random search (Mania et al. 2018) as the sanity baseline, are run on 
 * the same evaluation: ``task.evaluate(θ)`` after every ``eval_every`` iterations (the closed-form J
   of the LQR, or a fixed set of greedy episodes), never counted as training.
 
-Each method's step size (and a second knob: FD's perturbation size, NPG's damping, eNAC's ridge,
-random search's exploration) is chosen by :func:`tune` on *tuning* seeds and then fixed for the
-reported seeds. On the LQR a run has *reached* the 1 % gap when its gap stays below 1 % at every
+Each method's step size (vanilla and FD: α of ``constant_step``; NPG and eNAC: the KL bound ε of
+``kl_step``; random search: α) and, for the two perturbation methods, the perturbation size (FD's
+h, random search's ν) are chosen by :func:`tune` on *tuning* seeds and then fixed for the reported
+seeds; NPG keeps the library's damping (1e-3 of the mean diagonal) and eNAC has no ridge unless a
+grid says otherwise. On the LQR a run has *reached* the 1 % gap when its gap stays below 1 % at every
 evaluation for a quarter of the budget (a curve that touches 1 % and bounces back has not); on the
 Gymnasium tasks when its greedy evaluation first meets the task's success criterion.
 :func:`compare` returns learning curves on a common grid of roll-outs (arrays for median and
@@ -399,7 +402,7 @@ def summary_table(task: ComparisonTask, results: dict[str, MethodResult], fmt: s
     """One line per method: seeds that reached the target, the budget they needed (median [IQR]; ∞ for
     a seed that did not), the final score (median [IQR]) and the hyper-parameters used."""
     first = next(iter(results.values()))
-    head = (f"{task.name}: target {task.score_name} ≥ {task.target:g} ({'first evaluation' if task.criterion == 'first' else 'held to the end'}); "
+    head = (f"{task.name}: target {task.score_name} ≥ {task.target:g} ({'first evaluation' if task.criterion == 'first' else f'held for {task.hold:.0%} of the budget'}); "
             f"budget {task.to_units(_budget(task)):.0f} {task.unit}, {task.batch} roll-outs per iteration; seeds {first.seeds}")
     rows = [head, f"  {'method':<19} {'reached':>7}  {'to reach, median [IQR] (' + task.unit + ')':<36} "
                   f"{'final ' + task.score_name + ', median [IQR]':<40} hyper-parameters"]

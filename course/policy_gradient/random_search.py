@@ -34,6 +34,15 @@ def random_search_step(delta: np.ndarray, r_plus: np.ndarray, r_minus: np.ndarra
     step size α = 1, and ``gradient = Σ_top (r⁺ - r⁻) δ / (2ν b)``, for ``b = N`` an estimate of the
     gradient of the Gaussian-smoothed return ``E_δ[J(θ + νδ)]`` (lecture §3.2). With ``σ_R = 0``
     (all returns equal: nothing to learn from) the direction is zero.
+
+    Examples
+    --------
+    Two directions; the second has the larger best return, so ``top=1`` keeps only it:
+
+    >>> delta = np.array([[1.0, 0.0], [0.0, 1.0]])
+    >>> direction, gradient = random_search_step(delta, np.array([2.0, 5.0]), np.array([1.0, 3.0]), 0.5, top=1)
+    >>> direction, gradient
+    (array([0., 2.]), array([0., 2.]))
     """
     d = np.asarray(delta, dtype=float)
     rp, rm = np.asarray(r_plus, dtype=float), np.asarray(r_minus, dtype=float)
