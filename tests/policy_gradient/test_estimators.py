@@ -1,13 +1,20 @@
 """Gradient estimators against the closed-form LQR gradient, with their own standard errors."""
 
+import dataclasses
+import itertools
+
 import numpy as np
 import pytest
+import scipy.optimize
 
 from course.policy_gradient import finite_differences as fdm
 from course.policy_gradient import likelihood_ratio as lr
 from course.policy_gradient import lqr
 from course.policy_gradient import natural_gradient as ng
 from course.policy_gradient import training
+from course.policy_gradient.finite_differences import central_differences
+from course.policy_gradient.rollouts import make_sampler
+from course.policy_gradient.trajectories import GradientEstimate
 
 
 def zscore(est, truth):
@@ -70,9 +77,19 @@ def test_finite_differences_exact_orders(task, theta):
             errs[method].append(np.linalg.norm(fdm.finite_difference_gradient(j, theta, d, method).gradient - truth))
     assert 1.6 < errs["forward"][0] / errs["forward"][1] < 2.4    # O(h)
     assert 3.2 < errs["central"][0] / errs["central"][1] < 4.8    # O(h²)
-    # antithetic Gaussian perturbations: forward differences become second order too
-    d = fdm.perturbations(2, np.random.default_rng(1), scale=1e-3, n_perturbations=8)
-    assert np.linalg.norm(fdm.finite_difference_gradient(j, theta, d, "forward").gradient - truth) < 1e-4 * np.linalg.norm(truth)
+    # antithetic (±δθ) perturbations would make "forward" the central estimator: refused, as is ±h·e_k
+    for kind in ("antithetic", "coordinate"):
+        d = fdm.perturbations(2, np.random.default_rng(1), scale=1e-3, n_perturbations=8, kind=kind)
+        with pytest.raises(ValueError, match="one-sided perturbations"):
+            fdm.finite_difference_gradient(j, theta, d, "forward")
+        with pytest.raises(ValueError, match="central differences in disguise"):
+            training.fd_estimator(j, 2, np.random.default_rng(1), method="forward", kind=kind)
+        # the same perturbations serve central differences
+        assert np.linalg.norm(fdm.finite_difference_gradient(j, theta, d, "central").gradient - truth) < 1e-4 * np.linalg.norm(truth)
+    # the default perturbations are one-sided Gaussian ones: forward differences are forward, O(h)
+    errs = [np.linalg.norm(fdm.finite_difference_gradient(j, theta, h * fdm.perturbations(2, np.random.default_rng(2)),
+                                                          "forward").gradient - truth) for h in (0.1, 0.05)]
+    assert 1.6 < errs[0] / errs[1] < 2.4
 
 
 @pytest.mark.parametrize("method", ["forward", "central"])
@@ -83,9 +100,49 @@ def test_finite_differences_with_rollouts_within_standard_error(task, theta, met
     truth = lqr.return_gradient(task, theta)
     noisy = fdm.finite_difference_gradient(lambda t: lqr.simulate(task, t, 4000, rng), theta, d, method)
     assert np.all(np.abs(noisy.gradient - exact) / noisy.stderr < 4)
-    # the deterministic (truncation) part is negligible against the statistical error
-    assert np.all(np.abs(exact - truth) < 0.2 * noisy.stderr)
+    if method == "central":
+        # the deterministic (truncation) part is O(h²): negligible against the statistical error
+        assert np.all(np.abs(exact - truth) < 0.2 * noisy.stderr)
+    else:
+        # forward differences keep their O(h) bias, ½(ΔΘᵀΔΘ)⁻¹ΔΘᵀ q with q_i = δθ_iᵀ ∇²J δθ_i, up to O(h²)
+        hess = central_differences(lambda t: lqr.return_gradient(task, t), theta, 1e-5)
+        j = lambda t: lqr.expected_return(task, t)
+        residual = []
+        for dd in (d, d / 2):
+            bias = 0.5 * np.linalg.lstsq(dd, np.einsum("ik,kl,il->i", dd, hess, dd), rcond=None)[0]
+            residual.append(np.linalg.norm(fdm.finite_difference_gradient(j, theta, dd, "forward").gradient - truth - bias))
+            assert residual[-1] < 0.1 * np.linalg.norm(bias)
+        assert 3.0 < residual[0] / residual[1] < 5.0          # what is left is O(h²)
+        assert np.linalg.norm(exact - truth) > 0.1 * np.linalg.norm(noisy.stderr)   # visible against the noise
     assert noisy.n_env_steps == (5 if method == "forward" else 8) * 4000 * task.horizon
+
+
+@pytest.mark.parametrize("method", ["forward", "central"])
+def test_optimal_perturbation_size_minimises_the_worst_case_error_under_noise(method):
+    """J(θ) = ½M₂θ² + θ (forward) or M₃θ³/6 (central), every evaluation off by ±σ: the library's
+    difference quotient has worst-case error h·M₂/2 + 2σ/h (forward) or h²M₃/6 + σ/h (central), and
+    ``optimal_perturbation_size`` is where that measured error is smallest."""
+    sigma, m, theta = 1e-3, 4.0, np.array([0.3])
+    j = (lambda t: 0.5 * m * t[0] ** 2 + t[0]) if method == "forward" else (lambda t: m * t[0] ** 3 / 6)
+    truth = (m * theta[0] + 1.0) if method == "forward" else (m * theta[0] ** 2 / 2)
+
+    def worst_error(h):
+        errs = []
+        for s_plus, s_ref in itertools.product((-1, 1), repeat=2):
+            noisy = lambda t: j(t) + sigma * (s_plus if t[0] > theta[0] else s_ref)   # the reference or θ - h: s_ref
+            g = fdm.finite_difference_gradient(noisy, theta, np.array([[h]]), method).gradient[0]
+            errs.append(abs(g - truth))
+        return max(errs)
+
+    h_star = fdm.optimal_perturbation_size(sigma, m, method)
+    found = scipy.optimize.minimize_scalar(worst_error, bounds=(1e-4, 1.0), method="bounded", options={"xatol": 1e-9})
+    assert found.x == pytest.approx(h_star, rel=1e-3)
+    bound = h_star * m / 2 + 2 * sigma / h_star if method == "forward" else h_star**2 * m / 6 + sigma / h_star
+    assert worst_error(h_star) == pytest.approx(bound, rel=1e-6)
+    if method == "forward":
+        assert h_star == pytest.approx(2 * np.sqrt(sigma / m), rel=1e-12)
+    for h in (h_star / 3, 3 * h_star):                                   # smaller: noise; larger: truncation
+        assert worst_error(h) > 1.3 * worst_error(h_star)
 
 
 def test_regression_rejects_degenerate_perturbations():
@@ -100,8 +157,7 @@ def test_regression_rejects_degenerate_perturbations():
 def test_natural_direction_equals_fisher_inverse_gradient(ill_task):
     task = ill_task
     theta = np.array([-0.4, -1.2 / 30])
-    from course.policy_gradient.policies import LinearGaussianPolicy
-    pol = LinearGaussianPolicy(2, 1, task.W)
+    pol = task.policy
     f = lqr.fisher_matrix(task, theta, "trajectory")
     g = lqr.return_gradient(task, theta)
     exact = np.linalg.solve(f, g)
@@ -140,36 +196,76 @@ def test_kl_step_length_and_line_search(task, theta, lqr_policy):
     assert 0.5 * (a * d) @ f @ (a * d) == pytest.approx(0.05)
     traj = lqr.simulate(task, theta, 2000, np.random.default_rng(0))
     est = ng.natural_gradient(lqr_policy, theta, traj)
-    res = ng.backtracking_line_search(theta, est.direction, 8 * ng.kl_step_length(est.gradient, est.direction, 0.05),
-                                      est.kl, 0.05, est.surrogate)
-    assert res.accepted and res.n_backtracks >= 2 and res.kl <= 0.05 and res.improvement > 0
     # the sampled KL of the batch matches ½ δᵀFδ
-    step = res.alpha * est.direction
-    assert est.kl(theta + step) == pytest.approx(0.5 * step @ f @ step, rel=0.1)
+    step = ng.kl_step_length(est.gradient, est.direction, 0.05) * est.direction
+    assert est.surrogate.kl(theta + step) == pytest.approx(0.5 * step @ f @ step, rel=0.1)
+    # a Fisher estimate 16x too small makes the KL step 4x too long (KL ≈ 16ε): the line search backtracks
+    short = dataclasses.replace(est, direction=16 * est.direction)
+    res = ng.kl_line_search(short, theta, 0.05)
+    assert res.success and res.evaluations >= 3 and res.history[0][0] == pytest.approx(ng.kl_step_length(est.gradient, short.direction, 0.05))
+    slope = est.gradient @ short.direction
+    passes = lambda a: (est.surrogate.kl(theta + a * short.direction) <= 0.05,
+                        est.surrogate.improvement(theta + a * short.direction) >= 1e-4 * a * slope)
+    assert all(passes(res.step))                                            # the accepted step: KL ≤ ε, Armijo
+    assert all(not all(passes(a)) for a, _ in res.history[:-1])            # every trial before it failed one
     with pytest.raises(ValueError, match="damping"):
         ng.solve_fisher(f, g, damping=-1.0)
     with pytest.raises(ValueError, match="not positive definite"):
         ng.solve_fisher(-f, g, damping=0.0)
 
 
+def test_kl_line_search_keeps_every_accepted_step_within_the_kl_bound(task):
+    """Small batches: the KL step's *predicted* KL is ε, its sampled KL often is not; the line search's is."""
+    pol, eps = task.policy, 0.05
+    runs = {}
+    for name, rule in (("kl_step", training.kl_step(eps)), ("line search", training.kl_line_search_step(eps))):
+        sample = make_sampler(task, pol, np.random.default_rng(4), 10)
+        runs[name] = training.train(training.npg_estimator(sample, pol), np.zeros(2), rule, 40)
+    searched = runs["line search"]
+    accepted = [k for k, ls in zip(searched.kl, searched.line_search) if ls is not None and ls.success]
+    assert len(accepted) >= 30 and max(accepted) <= eps
+    assert all(s == 0 for s, ls in zip(searched.step, searched.line_search) if ls is None or not ls.success)
+    assert sum(k > eps for k in runs["kl_step"].kl) >= 5          # the fixed-ε step exceeds the bound
+
+
 def test_training_loop_npg_beats_vanilla_on_ill_conditioned_lqr(ill_task):
-    from course.policy_gradient.policies import LinearGaussianPolicy
-    from course.policy_gradient.rollouts import make_sampler
     task = ill_task
-    pol = LinearGaussianPolicy(2, 1, task.W)
+    pol = task.policy
     jstar = lqr.optimal_return(task)
     gap = lambda th: -(jstar - lqr.expected_return(task, th)) / abs(jstar)
     npg = training.train(training.npg_estimator(make_sampler(task, pol, np.random.default_rng(0), 100), pol),
                          np.zeros(2), training.kl_step(0.05), 200, evaluate=gap, target=-0.05)
     van = training.train(training.lr_estimator(make_sampler(task, pol, np.random.default_rng(0), 100), pol),
                          np.zeros(2), training.constant_step(1e-6), 200, evaluate=gap, target=-0.05)
-    assert npg.solved_at is not None and npg.solved_at < 60
-    assert van.solved_at is None
+    assert npg.success and npg.nit <= 60 and npg.message.startswith("target reached")
+    assert not van.success and van.nit == 200 and not van.diverged
     assert npg.env_steps[0] == 100 * task.horizon
-    assert len(npg.thetas) == npg.n_iterations + 1
+    assert len(npg.thetas) == npg.nit + 1
 
 
 def test_fisher_floor_bounds_the_step_of_a_collapsed_fisher():
     f = np.zeros((3, 3))
     g = np.array([1.0, 0.0, -1.0])
     np.testing.assert_allclose(ng.solve_fisher(f, g, damping=0.0, floor=0.5), 2 * g)
+
+
+def test_constant_step_has_a_noise_floor_robbins_monro_converges():
+    """Noisy gradient of J = -½‖θ - θ*‖²: ĝ = -(θ - θ*) + σz. A constant step α leaves the stationary error
+    E‖θ - θ*‖² = K ασ²/(2 - α) (Σα² = ∞); α_h = α₀/(1 + h/τ) (Σα = ∞, Σα² < ∞) drives it to zero."""
+    target, sigma, alpha = np.array([1.0, -2.0]), 1.0, 0.5
+
+    def run(rule, n=4000):
+        rng = np.random.default_rng(0)
+        est = lambda th: GradientEstimate(-(th - target) + sigma * rng.standard_normal(2))
+        return training.train(est, np.zeros(2), rule, n)
+
+    const = run(training.constant_step(alpha))
+    rm = run(training.robbins_monro_step(alpha, tau=10.0))
+    err = lambda h: np.sum((np.array(h.thetas[1:]) - target) ** 2, axis=1)
+    floor = 2 * alpha * sigma**2 / (2 - alpha)
+    assert np.mean(err(const)[1000:]) == pytest.approx(floor, rel=0.15)
+    assert np.mean(err(rm)[-500:]) < 0.02 * floor
+    np.testing.assert_allclose(rm.step, alpha / (1 + np.arange(4000) / 10.0), rtol=1e-14)
+    np.testing.assert_allclose(const.step, alpha)
+    slow = run(training.robbins_monro_step(alpha, tau=10.0, power=0.6))
+    np.testing.assert_allclose(slow.step, alpha / (1 + np.arange(4000) / 10.0) ** 0.6, rtol=1e-14)
