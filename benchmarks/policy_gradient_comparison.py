@@ -1,6 +1,7 @@
 """The fair comparison of lecture §3 with a verdict (issue 9, item 6). Run:
 
     python benchmarks/policy_gradient_comparison.py [--quick] [--tasks well ill cartpole swingup throw]
+                                                    [--methods ...] [--seeds N] [--jobs 2]
 
 Finite differences (central, I Gaussian directions), vanilla GPOMDP, the natural gradient (NPG,
 sampled Fisher) and episodic Natural Actor-Critic (eNAC), with basic random search (Mania et al.
@@ -91,16 +92,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller budgets, 3 seeds (a smoke run, not the reported table)")
     ap.add_argument("--tasks", nargs="*", default=list(TASKS), choices=list(TASKS))
+    ap.add_argument("--methods", nargs="*", default=list(C.METHODS), choices=list(C.METHODS))
+    ap.add_argument("--seeds", type=int, default=None,
+                    help=f"report seeds 0 … N-1 (default {len(SEEDS)}, 3 with --quick); tuning always uses {TUNING_SEEDS}")
     ap.add_argument("--jobs", type=int, default=2, help="forked worker processes (results do not depend on it)")
     args = ap.parse_args()
-    seeds = SEEDS[:3] if args.quick else SEEDS
+    n_seeds = args.seeds if args.seeds is not None else (3 if args.quick else len(SEEDS))
+    if not n_seeds >= 1:
+        ap.error(f"--seeds must be ≥ 1, got {n_seeds}")
+    seeds = tuple(range(n_seeds))
     t_all = time.perf_counter()
     results, tasks = {}, {}
     for key in args.tasks:
         make, grids = TASKS[key]
         task = make(args.quick)
         t0 = time.perf_counter()
-        res = C.compare(task, seeds, grids=grids, tuning_seeds=TUNING_SEEDS, n_jobs=args.jobs)
+        res = C.compare(task, seeds, grids=grids, tuning_seeds=TUNING_SEEDS, methods=args.methods, n_jobs=args.jobs)
         tasks[key], results[key] = task, res
         print("\n" + C.summary_table(task, res), flush=True)
         print(f"  tuning (seeds {TUNING_SEEDS}; median budget to reach, median final):")
@@ -109,14 +116,14 @@ def main() -> None:
                                                   for h, s in r.tuning))
         print(f"  wall time {time.perf_counter() - t0:.0f} s (median per reported run: "
               + ", ".join(f"{n} {np.median([run.wall_time for run in r.runs]):.1f}s" for n, r in res.items()) + ")", flush=True)
-    verdict(tasks, results)
+    verdict(tasks, results, seeds)
     print("\nTUNED = {" + ", ".join(f"{tasks[k].name!r}: {{" + ", ".join(f"{m!r}: {r.hyper}" for m, r in res.items()) + "}"
                                     for k, res in results.items()) + "}")
     print(f"\ntotal benchmark time {time.perf_counter() - t_all:.0f} s")
 
 
-def verdict(tasks: dict, results: dict) -> None:
-    print("\nVERDICT (numbers for notebooks 07-09; medians over seeds " + f"{list(SEEDS)}; tuning seeds {list(TUNING_SEEDS)})")
+def verdict(tasks: dict, results: dict, seeds) -> None:
+    print("\nVERDICT (numbers for notebooks 07-09; medians over seeds " + f"{list(seeds)}; tuning seeds {list(TUNING_SEEDS)})")
     for key in ("well", "ill"):
         if key not in results:
             continue

@@ -37,6 +37,7 @@ from typing import Callable, Literal, Sequence
 import numpy as np
 
 from . import training as T
+from ._validation import count, number, option, real_array
 from .enac import enac_estimator
 from .likelihood_ratio import Baseline
 from .policies import Policy
@@ -45,6 +46,7 @@ from .trajectories import Trajectories
 
 __all__ = [
     "METHODS",
+    "HYPER_PARAMETERS",
     "ComparisonTask",
     "Run",
     "MethodResult",
@@ -101,21 +103,15 @@ class ComparisonTask:
     info: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if not (int(self.batch) == self.batch and self.batch >= 1):
-            raise ValueError(f"batch must be a positive integer, got {self.batch!r}")
-        if not (int(self.n_iterations) == self.n_iterations and self.n_iterations >= 1):
-            raise ValueError(f"n_iterations must be a positive integer, got {self.n_iterations!r}")
-        if not (int(self.eval_every) == self.eval_every and 1 <= self.eval_every <= self.n_iterations):
-            raise ValueError(f"eval_every must be an integer in [1, n_iterations], got {self.eval_every!r}")
-        th = np.asarray(self.theta0, dtype=float)
-        if th.shape != (self.policy.n_params,) or not np.all(np.isfinite(th)):
-            raise ValueError(f"theta0 must be {self.policy.n_params} finite numbers, got shape {th.shape}")
-        if not np.isfinite(self.target):
-            raise ValueError(f"target must be finite, got {self.target}")
-        if not (0.0 <= self.hold < 1.0):
-            raise ValueError(f"hold must lie in [0, 1), got {self.hold}")
-        if self.criterion not in ("hold", "first"):
-            raise ValueError(f"criterion must be 'hold' or 'first', got {self.criterion!r}")
+        count("batch", self.batch)
+        if not count("eval_every", self.eval_every) <= count("n_iterations", self.n_iterations):
+            raise ValueError(f"eval_every must be an integer in [1, n_iterations = {self.n_iterations}], got {self.eval_every!r}")
+        object.__setattr__(self, "theta0", real_array("theta0", self.theta0, shape=(self.policy.n_params,)))
+        number("target", self.target)
+        number("hold", self.hold, 0.0, 1.0, high_open=True)
+        option("criterion", self.criterion, ("hold", "first"))
+        if self.max_env_steps is not None:
+            count("max_env_steps", self.max_env_steps)
 
     @property
     def unit(self) -> str:
@@ -162,6 +158,26 @@ def fd_perturbations(task: ComparisonTask) -> int:
     return i
 
 
+# method -> (required hyper-parameters, optional ones)
+HYPER_PARAMETERS = {"finite differences": (("alpha", "scale"), ()), "vanilla": (("alpha",), ()),
+                    "NPG": (("epsilon",), ("damping",)), "eNAC": (("epsilon",), ("ridge",)),
+                    "random search": (("alpha", "exploration"), ("top",))}
+
+
+def _check_hyper(method: str, hyper) -> dict:
+    """``hyper`` as a dict with exactly the method's hyper-parameters, else ``ValueError`` naming them."""
+    option("method", method, METHODS)
+    required, optional = HYPER_PARAMETERS[method]
+    if not isinstance(hyper, dict):
+        raise ValueError(f"hyper must be a dict of {method}'s hyper-parameters {required}, got {type(hyper).__name__}")
+    missing = [k for k in required if k not in hyper]
+    unknown = [k for k in hyper if k not in required + optional]
+    if missing or unknown:
+        raise ValueError(f"{method} takes the hyper-parameters {required} (optional: {optional or 'none'}); "
+                         f"missing {missing}, not {method}'s: {unknown}")
+    return dict(hyper)
+
+
 def _estimator_and_rule(task: ComparisonTask, method: str, hyper: dict, rng: np.random.Generator):
     pol, k = task.policy, task.policy.n_params
     if method in ("finite differences", "random search"):
@@ -182,7 +198,7 @@ def _estimator_and_rule(task: ComparisonTask, method: str, hyper: dict, rng: np.
     if method == "eNAC":
         est = enac_estimator(sample, pol, ridge=hyper.get("ridge", 0.0), value_features=task.value_features)
         return est, T.kl_step(hyper["epsilon"])
-    raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    raise AssertionError(method)  # unreachable: _check_hyper validated it
 
 
 def _budget(task: ComparisonTask) -> float:
@@ -194,7 +210,10 @@ def run_method(task: ComparisonTask, method: str, hyper: dict, seed: int) -> Run
     """Train ``method`` with hyper-parameters ``hyper`` on ``task`` from θ₀ with ``seed`` (all of its
     randomness); every method gets the same budget (``n_iterations × batch`` roll-outs, or
     ``max_env_steps``). A run whose iterate becomes unusable is scored -∞ from then on."""
-    rng = np.random.default_rng(seed)
+    if not isinstance(task, ComparisonTask):
+        raise ValueError(f"task must be a ComparisonTask (e.g. comparison.lqr_task(lqr.default_lqr())), got {type(task).__name__}")
+    hyper = _check_hyper(method, hyper)
+    rng = np.random.default_rng(count("seed", seed, 0))
     est, rule = _estimator_and_rule(task, method, hyper, rng)
     budget = _budget(task)
     t0 = time.perf_counter()
@@ -274,8 +293,12 @@ def tune(task: ComparisonTask, method: str, grid: dict[str, Sequence], seeds: Se
     """Grid search on *tuning* seeds: every combination of ``grid`` (e.g. ``{"alpha": [...], "scale": [...]}``)
     is run on every seed; the best by :func:`_score` (median budget to reach the target, then median
     final score) wins. Returns ``(best_hyper, [(hyper, (reach, -final)), ...])``."""
+    if not isinstance(grid, dict) or not grid or not all(len(v) >= 1 for v in grid.values()):
+        raise ValueError(f"grid must be a dict of non-empty value lists, e.g. {{'alpha': [0.01, 0.03]}}, got {grid!r:.80}")
+    if len(seeds) == 0:
+        raise ValueError("tune needs at least one tuning seed")
     keys = list(grid)
-    hypers = [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
+    hypers = [_check_hyper(method, dict(zip(keys, values))) for values in itertools.product(*(grid[k] for k in keys))]
     runs = _run_all([(task, method, h, s) for h in hypers for s in seeds], n_jobs)
     table = [(h, _score(runs[i * len(seeds):(i + 1) * len(seeds)])) for i, h in enumerate(hypers)]
     best = min(table, key=lambda t: t[1])[0]
@@ -355,6 +378,11 @@ def compare(
 
     Returns ``{method: MethodResult}``; all curves share the grid ``0 … budget`` (task units).
     """
+    if len(seeds) == 0:
+        raise ValueError("compare needs at least one seed to report")
+    for m in methods:
+        option("method", m, METHODS)
+    count("n_points", n_points, 2)
     overlap = set(seeds) & set(tuning_seeds)
     if overlap:
         raise ValueError(f"tuning seeds must differ from the reported seeds; both contain {sorted(overlap)}")
@@ -443,9 +471,8 @@ def lqr_task(task, batch: int = 100, n_iterations: int = 300, eval_every: int = 
     """The LQR (lecture §3.1) with its own linear Gaussian policy; the score is minus the relative gap
     ``-(J* - J(θ))/|J*|`` of the closed-form return, the target a gap of ``target`` (1 %)."""
     from . import lqr
-    from .policies import LinearGaussianPolicy
 
-    pol = LinearGaussianPolicy(task.n_states, task.n_actions, task.W)
+    pol = task.policy
     jstar = lqr.optimal_return(task)
     if task.horizon is None:
         raise ValueError("the comparison needs a finite-horizon LQR (roll-outs of fixed length)")
@@ -462,19 +489,17 @@ def lqr_task(task, batch: int = 100, n_iterations: int = 300, eval_every: int = 
         info={"J*": jstar, "theta*": lqr.optimal_theta(task)})
 
 
-CARTPOLE_SCALE = np.array([2.4, 2.0, 0.21, 2.0])  # termination bounds of x and θ (12°), velocities ~2
-
-
 def cartpole_task(batch: int = 20, max_env_steps: int = 50_000, n_eval: int = 100, eval_seed: int = 12345,
                   eval_every: int = 1) -> ComparisonTask:
     """Gymnasium's CartPole-v1 with the logistic linear policy ``π(1|x) = σ(θᵀ[x/scale, 1])`` (K = 5);
     the score is the mean return of ``n_eval`` greedy episodes from fixed start states, target 475."""
     import gymnasium as gym
 
+    from .envs import CARTPOLE_STATE_SCALE
     from .policies import LogisticPolicy
     from .rollouts import evaluate_policy
 
-    pol = LogisticPolicy(4, obs_scale=CARTPOLE_SCALE)
+    pol = LogisticPolicy(4, state_scale=CARTPOLE_STATE_SCALE)
     eval_env = gym.make_vec("CartPole-v1", n_eval, vectorization_mode="vector_entry_point")
 
     def evaluate(theta):
@@ -494,8 +519,11 @@ def throw_task(batch: int = 24, n_iterations: int = 30, n_eval: int = 20, eval_s
     policy of the normalised target distance, ``u ~ N(Θ[d, 1], σ²I)`` (6 primitive weights, K = 12);
     the score is the mean greedy reward ``-miss - effort`` on ``n_eval`` fixed targets (1.5–4 m); the
     target -0.3 means the ball lands within about 25 cm of the target on average."""
-    from . import envs  # noqa: F401  (registers course/...)
     import gymnasium as gym
+
+    from . import envs as course_envs
+
+    gym.register_envs(course_envs)
 
     from .policies import LinearGaussianPolicy
     from .rollouts import rollout_vector_env
@@ -521,8 +549,11 @@ def swing_up_task(batch: int = 12, n_iterations: int = 40, n_eval: int = 20, eva
     :func:`~course.policy_gradient.features.upright_fraction`: the fraction of ``n_eval`` greedy
     episodes from fixed random start states that stay within 15° of upright for the last 50 steps
     (2.5 s); the target is 0.9. Training returns are discounted with ``gamma``."""
-    from . import envs  # noqa: F401
     import gymnasium as gym
+
+    from . import envs as course_envs
+
+    gym.register_envs(course_envs)
 
     from .features import FeaturePolicy, SwingUpFeatures, upright_fraction
     from .policies import LinearGaussianPolicy

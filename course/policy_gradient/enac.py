@@ -21,7 +21,8 @@ from typing import Callable
 import numpy as np
 
 from .likelihood_ratio import step_scores
-from .natural_gradient import _kl_and_surrogate
+from ._validation import number, real_array
+from .natural_gradient import batch_surrogate
 from .policies import Policy
 from .trajectories import GradientEstimate, Trajectories
 
@@ -71,21 +72,19 @@ def enac_regression(score_sums: np.ndarray, returns: np.ndarray, ridge: float = 
     >>> fit.natural_gradient.round(6), round(fit.value, 6)
     (array([ 1., -2.]), 3.0)
     """
-    psi = np.asarray(score_sums, dtype=float)
-    r = np.asarray(returns, dtype=float)
-    if psi.ndim != 2 or r.shape != (psi.shape[0],):
-        raise ValueError(f"score_sums must be (N, K) and returns (N,), got {psi.shape} and {r.shape}")
+    psi = real_array("score_sums", score_sums)
+    if psi.ndim != 2:
+        raise ValueError(f"score_sums must be (N, K), one summed score per roll-out, got shape {psi.shape}")
     n, k = psi.shape
-    v = np.zeros((n, 0)) if value_features is None else np.asarray(value_features, dtype=float)
+    r = real_array("returns", returns, shape=(n,))
+    v = np.zeros((n, 0)) if value_features is None else real_array("value_features", value_features)
     if v.ndim != 2 or v.shape[0] != n:
         raise ValueError(f"value_features must be (N, p) with N = {n} roll-outs, got shape {v.shape}")
+    ridge = number("ridge", ridge, 0.0)
     p = k + v.shape[1]
     if n < p + 2:
-        raise ValueError(f"the regression on [ψ, 1, value features] needs at least {p + 2} roll-outs, got {n}")
-    if not (np.all(np.isfinite(psi)) and np.all(np.isfinite(r)) and np.all(np.isfinite(v))):
-        raise ValueError("score_sums, returns and value_features must be finite")
-    if not (ridge >= 0):
-        raise ValueError(f"ridge must be ≥ 0, got {ridge}")
+        raise ValueError(f"the regression on [ψ, 1, value features] needs at least {p + 2} roll-outs "
+                         f"({k} scores + {v.shape[1]} value features + intercept + 1), got {n}")
     x = np.concatenate([psi, v], axis=1)
     xc, rc = x - x.mean(axis=0), r - r.mean()
     gram = xc.T @ xc
@@ -111,8 +110,9 @@ def enac(policy: Policy, theta: np.ndarray, traj: Trajectories, ridge: float = 0
     ``direction`` is the natural gradient ``w`` of :func:`enac_regression` (on the batch's discounted
     returns), ``gradient`` the vanilla gradient with the fitted baseline, so
     :func:`~course.policy_gradient.training.kl_step` gives the step whose predicted KL per roll-out
-    is ε (``½ (αw)ᵀF̂(αw) = ε``); ``kl``/``surrogate`` closures allow the KL line search. F is not
-    formed (``fisher`` is None).
+    is ε (``½ (αw)ᵀF̂(αw) = ε``); its ``surrogate``
+    (:func:`~course.policy_gradient.natural_gradient.batch_surrogate`) allows
+    :func:`~course.policy_gradient.training.kl_line_search_step`. F is not formed (``fisher`` is None).
 
     The critic: Peters & Schaal sum the Bellman equation ``Q(x,u) = r + V(x')`` along a roll-out; the
     values telescope, leaving ``r(τ) ≈ ψ(τ)ᵀw + V(x₀)``. With one start state ``V(x₀) = J`` is the
@@ -120,19 +120,53 @@ def enac(policy: Policy, theta: np.ndarray, traj: Trajectories, ridge: float = 0
     (e.g. :func:`~course.policy_gradient.features.quadratic_features`, since the LQR's value is
     quadratic) lets the critic fit ``V(x₀)``; ψ is uncorrelated with any function of x₀
     (``E[ψ | x₀] = 0``), so the slope still converges to ``F⁻¹∇J``, with far less variance.
+
+    Examples
+    --------
+    On the LQR, 1000 roll-outs give the closed-form natural gradient ``F⁻¹∇J`` to within 1 %:
+
+    >>> from course.policy_gradient import lqr
+    >>> from course.policy_gradient.features import quadratic_features
+    >>> task, theta = lqr.default_lqr(), np.array([-0.4, -1.2])
+    >>> batch = lqr.simulate(task, theta, 1000, np.random.default_rng(0))
+    >>> est = enac(task.policy, theta, batch, value_features=quadratic_features)
+    >>> w = np.linalg.solve(lqr.fisher_matrix(task, theta, "trajectory"), lqr.return_gradient(task, theta))
+    >>> bool(np.linalg.norm(est.direction - w) < 0.01 * np.linalg.norm(w))
+    True
     """
+    if not isinstance(traj, Trajectories):
+        raise ValueError(f"traj must be a Trajectories batch sampled at theta, got {type(traj).__name__}")
     psi = step_scores(policy, theta, traj).sum(axis=1)
     feats = None if value_features is None else value_features(traj.states[:, 0])
     fit = enac_regression(psi, traj.returns, ridge, feats)
-    kl, sur = _kl_and_surrogate(policy, theta, traj, "trajectory")
     stderr = (psi * (traj.returns - fit.baselines)[:, None]).std(axis=0, ddof=1) / np.sqrt(traj.n_rollouts)
     return GradientEstimate(fit.gradient, stderr, direction=fit.natural_gradient, n_env_steps=traj.n_steps,
-                            mean_return=float(traj.undiscounted_returns.mean()), kl=kl, surrogate=sur,
+                            mean_return=float(traj.undiscounted_returns.mean()),
+                            surrogate=batch_surrogate(policy, theta, traj, "trajectory"),
                             info={"estimator": "enac", "baseline": fit.value, "direction_cov": fit.direction_cov,
                                   "residual_std": fit.residual_std})
 
 
 def enac_estimator(sample: Callable[[np.ndarray], Trajectories], policy: Policy, ridge: float = 0.0,
                    value_features: Callable[[np.ndarray], np.ndarray] | None = None):
-    """eNAC plug-in for :func:`~course.policy_gradient.training.train`: one batch ``sample(θ)`` per iteration."""
+    """eNAC plug-in for :func:`~course.policy_gradient.training.train`: one batch ``sample(θ)`` per iteration
+    (e.g. from :func:`~course.policy_gradient.rollouts.make_sampler`).
+
+    Examples
+    --------
+    KL steps along eNAC's direction from θ = 0 bring the LQR within 1 % of the optimal return J*:
+
+    >>> from course.policy_gradient import lqr, training
+    >>> from course.policy_gradient.features import quadratic_features
+    >>> from course.policy_gradient.rollouts import make_sampler
+    >>> task = lqr.default_lqr()
+    >>> sample = make_sampler(task, task.policy, np.random.default_rng(0), 100)
+    >>> hist = training.train(enac_estimator(sample, task.policy, value_features=quadratic_features),
+    ...                       np.zeros(2), training.kl_step(0.05), 40, evaluate=lambda th: lqr.expected_return(task, th))
+    >>> bool((lqr.optimal_return(task) - hist.eval_return[-1]) / abs(lqr.optimal_return(task)) < 0.01)
+    True
+    """
+    if not callable(sample):
+        raise ValueError(f"sample must be a function θ -> Trajectories (e.g. rollouts.make_sampler), got {type(sample).__name__}")
+    number("ridge", ridge, 0.0)
     return lambda theta: enac(policy, theta, sample(theta), ridge=ridge, value_features=value_features)

@@ -15,6 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ._validation import count, number, real_array
 from .envs.pendulum import GRAVITY
 from .policies import Policy
 
@@ -27,21 +28,14 @@ class FeatureMap(Protocol):
     n_states: int
     n_features: int
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray: ...
+    def __call__(self, states: np.ndarray) -> np.ndarray: ...
 
 
-def _obs(obs: np.ndarray, n: int) -> np.ndarray:
-    x = np.asarray(obs, dtype=float)
+def _states(states: np.ndarray, n: int) -> np.ndarray:
+    x = real_array("states", states)
     if x.ndim == 0 or x.shape[-1] != n:
         raise ValueError(f"states must have a last axis of length {n}, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("states must be finite")
     return x
-
-
-def _n_inputs(policy: Policy) -> int | None:
-    """The policy's input dimension: ``n_states`` (second-edition name) or ``n_obs``."""
-    return getattr(policy, "n_states", getattr(policy, "n_obs", None))
 
 
 @dataclass(frozen=True)
@@ -70,8 +64,7 @@ class SwingUpFeatures:
 
     def __post_init__(self) -> None:
         for name in ("mass", "length", "max_torque", "gravity"):
-            if not (getattr(self, name) > 0):
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, number(name, getattr(self, name), 0.0, low_open=True))
 
     @property
     def omega0(self) -> float:
@@ -81,14 +74,14 @@ class SwingUpFeatures:
     def gate_width(self) -> float:
         return float(np.arcsin(min(1.0, self.max_torque / (0.5 * self.mass * self.gravity * self.length))))
 
-    def energy(self, obs: np.ndarray) -> np.ndarray:
+    def energy(self, states: np.ndarray) -> np.ndarray:
         """``E - E_top = ½ (m l²/3) φ̇² + m g (l/2)(cos φ - 1)`` (zero at rest upright)."""
-        x = _obs(obs, 3)
+        x = _states(states, 3)
         m, l, g = self.mass, self.length, self.gravity
         return 0.5 * m * l * l / 3.0 * x[..., 2] ** 2 + 0.5 * m * g * l * (x[..., 0] - 1.0)
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        x = _obs(obs, 3)
+    def __call__(self, states: np.ndarray) -> np.ndarray:
+        x = _states(states, 3)
         phi = np.arctan2(x[..., 1], x[..., 0])
         w = x[..., 2] / self.omega0
         gate = np.exp(-0.5 * (phi / self.gate_width) ** 2)
@@ -108,7 +101,7 @@ class FeaturePolicy:
     inner: Policy
 
     def __post_init__(self) -> None:
-        n_in = _n_inputs(self.inner)
+        n_in = self.inner.n_states
         if n_in != self.features.n_features:
             raise ValueError(f"the inner policy takes {n_in} inputs but the feature map gives {self.features.n_features}")
 
@@ -118,29 +111,29 @@ class FeaturePolicy:
 
     @property
     def n_actions(self) -> int:
-        return getattr(self.inner, "n_actions", getattr(self.inner, "n_act", None))
+        return self.inner.n_actions
 
     @property
     def n_params(self) -> int:
         return self.inner.n_params
 
-    def sample(self, theta, obs, rng):
-        return self.inner.sample(theta, self.features(obs), rng)
+    def sample(self, theta, states, rng):
+        return self.inner.sample(theta, self.features(states), rng)
 
-    def mode(self, theta, obs):
-        return self.inner.mode(theta, self.features(obs))
+    def mode(self, theta, states):
+        return self.inner.mode(theta, self.features(states))
 
-    def log_prob(self, theta, obs, actions):
-        return self.inner.log_prob(theta, self.features(obs), actions)
+    def log_prob(self, theta, states, actions):
+        return self.inner.log_prob(theta, self.features(states), actions)
 
-    def grad_log_prob(self, theta, obs, actions):
-        return self.inner.grad_log_prob(theta, self.features(obs), actions)
+    def grad_log_prob(self, theta, states, actions):
+        return self.inner.grad_log_prob(theta, self.features(states), actions)
 
-    def fisher(self, theta, obs):
-        return self.inner.fisher(theta, self.features(obs))
+    def fisher(self, theta, states):
+        return self.inner.fisher(theta, self.features(states))
 
-    def kl(self, theta_old, theta_new, obs):
-        return self.inner.kl(theta_old, theta_new, self.features(obs))
+    def kl(self, theta_old, theta_new, states):
+        return self.inner.kl(theta_old, theta_new, self.features(states))
 
 
 def quadratic_features(x: np.ndarray, cross_terms: bool = True) -> np.ndarray:
@@ -149,7 +142,7 @@ def quadratic_features(x: np.ndarray, cross_terms: bool = True) -> np.ndarray:
     The value of an LQR state is quadratic, ``V(x) = xᵀPx + c``; these are the features of a critic
     (or baseline) that can represent it.
     """
-    x = np.asarray(x, dtype=float)
+    x = real_array("x", x)
     if x.ndim < 1:
         raise ValueError(f"x must have a last (feature) axis, got shape {x.shape}")
     if not cross_terms:
@@ -161,11 +154,12 @@ def quadratic_features(x: np.ndarray, cross_terms: bool = True) -> np.ndarray:
 def upright_fraction(states: np.ndarray, masks: np.ndarray, last: int = 50, tolerance: float = np.radians(15.0)) -> float:
     """Swing-up task measure: the fraction of roll-outs whose pendulum stays within ``tolerance`` of
     upright for all of their ``last`` steps (``states`` ``(N, T, 3)`` observations ``(cos φ, sin φ, φ̇)``)."""
-    s = np.asarray(states, dtype=float)
-    m = np.asarray(masks) > 0
+    s = real_array("states", states)
+    m = real_array("masks", masks) > 0
     if s.ndim != 3 or s.shape[-1] != 3 or m.shape != s.shape[:2]:
         raise ValueError(f"states must be (N, T, 3) and masks (N, T), got {s.shape} and {m.shape}")
-    if not 1 <= last <= s.shape[1]:
-        raise ValueError(f"last must lie in [1, {s.shape[1]}], got {last}")
+    if not count("last", last) <= s.shape[1]:
+        raise ValueError(f"last must lie in [1, {s.shape[1]}] (the horizon), got {last}")
+    tolerance = number("tolerance", tolerance, 0.0, np.pi, low_open=True)
     phi = np.abs(np.arctan2(s[:, -last:, 1], s[:, -last:, 0]))
     return float(np.mean(np.all((phi < tolerance) & m[:, -last:], axis=1)))

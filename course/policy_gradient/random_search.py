@@ -11,7 +11,7 @@ deviation of those 2b returns (ARS V1-t; ``b = N`` is V1, i.e. basic random sear
 lecture's finite-difference idea (§3.2) with random directions and no regression:
 ``E[(r(θ+νδ) - r(θ-νδ)) δ] ≈ 2ν ∇J`` for small ν. ARS V2 also normalises the states by their running
 mean and standard deviation; the course's linear policies already see states in fixed units (e.g.
-``obs_scale`` for CartPole), see the benchmark for whether V2 would add anything.
+``state_scale=CARTPOLE_STATE_SCALE`` for CartPole), see the benchmark for whether V2 would add anything.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from typing import Callable
 
 import numpy as np
 
+from ._validation import count, generator, number, real_array
 from .trajectories import GradientEstimate, Trajectories
 
 __all__ = ["random_search_step", "random_search_estimator"]
@@ -44,18 +45,15 @@ def random_search_step(delta: np.ndarray, r_plus: np.ndarray, r_minus: np.ndarra
     >>> direction, gradient
     (array([0., 2.]), array([0., 2.]))
     """
-    d = np.asarray(delta, dtype=float)
-    rp, rm = np.asarray(r_plus, dtype=float), np.asarray(r_minus, dtype=float)
-    if d.ndim != 2 or rp.shape != (d.shape[0],) or rm.shape != rp.shape:
-        raise ValueError(f"delta must be (N, K) and the returns (N,), got {d.shape}, {rp.shape}, {rm.shape}")
-    if not (exploration > 0):
-        raise ValueError(f"the exploration scale ν must be positive, got {exploration}")
+    d = real_array("delta", delta)
+    if d.ndim != 2 or d.shape[0] == 0:
+        raise ValueError(f"delta must be (N, K) with N ≥ 1 directions, got shape {d.shape}")
     n = d.shape[0]
-    b = n if top is None else int(top)
-    if not 1 <= b <= n:
-        raise ValueError(f"top must lie in [1, {n}], got {top}")
-    if not (np.all(np.isfinite(rp)) and np.all(np.isfinite(rm))):
-        raise ValueError("the returns must be finite")
+    rp, rm = real_array("r_plus", r_plus, shape=(n,)), real_array("r_minus", r_minus, shape=(n,))
+    exploration = number("exploration", exploration, 0.0, low_open=True)
+    b = n if top is None else count("top", top)
+    if not b <= n:
+        raise ValueError(f"top must lie in [1, {n}] (the number of directions), got {top}")
     keep = np.argsort(-np.maximum(rp, rm), kind="stable")[:b]
     diff = (rp[keep] - rm[keep]) @ d[keep]
     sigma = float(np.concatenate([rp[keep], rm[keep]]).std())
@@ -77,12 +75,28 @@ def random_search_estimator(
     ``evaluate(θ)`` returns the roll-outs whose mean return is ``r(θ)`` (ARS uses the deterministic
     policy: pass greedy roll-outs) or an exact float; each iteration draws ``n_directions`` fresh
     Gaussian directions and evaluates ``θ ± νδ_k`` (``2 n_directions`` evaluations).
+
+    Examples
+    --------
+    With the LQR's closed-form return as ``r(θ)``, 60 iterations from θ = 0 come near the optimal gain:
+
+    >>> from course.policy_gradient import lqr, training
+    >>> task = lqr.default_lqr()
+    >>> j = lambda th: lqr.expected_return(task, th)
+    >>> est = random_search_estimator(j, 2, np.random.default_rng(0), n_directions=4, exploration=0.1)
+    >>> hist = training.train(est, np.zeros(2), training.constant_step(0.1), 60, evaluate=j)
+    >>> hist.theta.round(1), lqr.optimal_theta(task).round(1)
+    (array([-1. , -2.7]), array([-1. , -2.9]))
     """
-    if not (int(n_directions) == n_directions and n_directions >= 1):
-        raise ValueError(f"n_directions must be a positive integer, got {n_directions!r}")
+    n_params = count("n_params", n_params)
+    generator(rng)
+    n_directions = count("n_directions", n_directions)
+    exploration = number("exploration", exploration, 0.0, low_open=True)
+    if top is not None and not count("top", top) <= n_directions:
+        raise ValueError(f"top must lie in [1, n_directions = {n_directions}], got {top}")
 
     def estimate(theta: np.ndarray) -> GradientEstimate:
-        theta = np.asarray(theta, dtype=float)
+        theta = real_array("theta", theta, shape=(n_params,))
         delta = rng.standard_normal((n_directions, n_params))
         outs = [evaluate(theta + s * exploration * d) for s in (1.0, -1.0) for d in delta]
         r = np.array([o.returns.mean() if isinstance(o, Trajectories) else float(o) for o in outs])

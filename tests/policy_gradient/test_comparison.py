@@ -79,11 +79,37 @@ def test_speedup_reports_a_lower_bound_when_the_slow_method_never_reaches(small)
     assert bound and ratio == pytest.approx(res["vanilla"].grid[-1] / 100.0)
 
 
-@pytest.mark.parametrize("kwargs, match", [({"batch": 0}, "batch"), ({"n_iterations": 0}, "n_iterations"),
-                                           ({"eval_every": 20}, "eval_every")])
+@pytest.mark.parametrize("kwargs, match", [({"batch": 0}, "batch"), ({"batch": np.nan}, "batch"), ({"n_iterations": 0}, "n_iterations"),
+                                           ({"n_iterations": 2.5}, "n_iterations"), ({"eval_every": 20}, "eval_every"),
+                                           ({"target": np.nan}, "target"), ({"theta0": np.zeros(3)}, "theta0"),
+                                           ({"theta0": np.array([np.nan, 0.0])}, "theta0")])
 def test_bad_task_parameters_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         C.lqr_task(lqr.default_lqr(), **{"n_iterations": 10, **kwargs})
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda t: C.run_method(t, "Newton", {"alpha": 0.1}, 0), "method"),
+        (lambda t: C.run_method(t, "vanilla", {}, 0), "missing"),
+        (lambda t: C.run_method(t, "vanilla", {"alpha": 0.1, "epsilon": 0.1}, 0), "epsilon"),  # not vanilla's
+        (lambda t: C.run_method(t, "NPG", {"alpha": 0.1}, 0), "epsilon"),
+        (lambda t: C.run_method(t, "vanilla", {"alpha": np.nan}, 0), "step"),
+        (lambda t: C.run_method(t, "vanilla", {"alpha": 0.1}, -1), "seed"),
+        (lambda t: C.run_method(t, "vanilla", {"alpha": 0.1}, 1.5), "seed"),
+        (lambda t: C.run_method(lqr.default_lqr(), "vanilla", {"alpha": 0.1}, 0), "ComparisonTask"),
+        (lambda t: C.tune(t, "vanilla", {"alpha": []}, seeds=[100]), "grid"),
+        (lambda t: C.tune(t, "vanilla", {"alpha": [0.1]}, seeds=[]), "seed"),
+        (lambda t: C.compare(t, seeds=[], hypers=HYPERS), "seed"),
+        (lambda t: C.compare(t, seeds=[0], hypers=HYPERS, methods=["vanilla", "SAC"]), "method"),
+        (lambda t: C.compare(t, seeds=[0], hypers={}, methods=["vanilla"]), "vanilla"),
+        (lambda t: C.compare(t, seeds=[0], hypers=HYPERS, n_points=1), "n_points"),
+    ],
+)
+def test_bad_calls_are_refused(small, call, match):
+    with pytest.raises(ValueError, match=match):
+        call(small)
 
 
 def test_fd_needs_a_batch_of_2k(small):

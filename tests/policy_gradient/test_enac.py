@@ -111,11 +111,25 @@ def test_kl_step_has_the_predicted_kl(task, lqr_policy, theta):
     trajectory KL of the fixed-covariance Gaussian policy, ½ δθᵀFδθ, is close to ε (F̂ ≈ F)."""
     traj = lqr.simulate(task, theta, 2000, np.random.default_rng(3))
     est = enac(lqr_policy, theta, traj, value_features=quadratic_features)
-    step = T.kl_step(0.05)(0, est, theta)
+    update = T.kl_step(0.05)(0, est, theta)
+    step = update.delta
     psi = step_scores(lqr_policy, theta, traj).sum(axis=1)
     np.testing.assert_allclose(0.5 * step @ (psi.T @ psi / len(psi)) @ step, 0.05, rtol=1e-10)
     f = lqr.fisher_matrix(task, theta, "trajectory")
     assert abs(0.5 * step @ f @ step - 0.05) < 0.01
+    # the batch's sampled KL (the surrogate's) agrees with the quadratic model for a Gaussian policy
+    assert abs(update.kl - 0.05) < 0.01
+
+
+def test_kl_line_search_keeps_every_accepted_step_within_epsilon(task, lqr_policy):
+    """eNAC's estimate carries the batch surrogate, so the KL line search works unchanged: over 15
+    iterations from θ = 0 every accepted step's sampled KL is ≤ ε."""
+    est = enac_estimator(make_sampler(task, lqr_policy, np.random.default_rng(4), 100), lqr_policy,
+                         value_features=quadratic_features)
+    hist = T.train(est, np.zeros(2), T.kl_line_search_step(0.05), 15)
+    accepted = [ls is not None and ls.success for ls in hist.line_search]
+    assert any(accepted) and not hist.diverged
+    assert all(kl <= 0.05 + 1e-12 for kl, ok in zip(hist.kl, accepted) if ok), hist.kl
 
 
 def test_training_with_enac_reaches_the_optimum(task, lqr_policy):
@@ -141,3 +155,22 @@ def test_training_with_enac_reaches_the_optimum(task, lqr_policy):
 def test_bad_input_is_refused(args, match):
     with pytest.raises(ValueError, match=match):
         enac_regression(*args)
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda t, p, b: enac(p, np.array([np.nan, 0.0]), b), "theta"),
+        (lambda t, p, b: enac(p, np.zeros(3), b), "theta"),
+        (lambda t, p, b: enac(p, np.zeros(2), b.returns), "traj"),
+        (lambda t, p, b: enac(p, np.zeros(2), b, ridge=np.nan), "ridge"),
+        (lambda t, p, b: enac(p, np.zeros(2), b, value_features=lambda x0: np.full((len(x0), 2), np.inf)), "value_features"),
+        (lambda t, p, b: enac(p, np.zeros(2), b, value_features=lambda x0: x0[:3]), "value_features"),
+        (lambda t, p, b: enac_estimator(lambda th: b, p, ridge=-1.0), "ridge"),
+        (lambda t, p, b: enac_estimator(b, p), "sample"),
+    ],
+)
+def test_enac_refuses_bad_input(task, lqr_policy, call, match):
+    batch = lqr.simulate(task, np.zeros(2), 20, np.random.default_rng(0))
+    with pytest.raises(ValueError, match=match):
+        call(task, lqr_policy, batch)

@@ -57,7 +57,7 @@ def test_counts_the_roll_outs(task):
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(delta=np.zeros((3, 2)), r_plus=np.zeros(2), r_minus=np.zeros(3), exploration=0.1), "returns"),
+        (dict(delta=np.zeros((3, 2)), r_plus=np.zeros(2), r_minus=np.zeros(3), exploration=0.1), "r_plus"),
         (dict(delta=np.zeros((3, 2)), r_plus=np.zeros(3), r_minus=np.zeros(3), exploration=0.0), "exploration"),
         (dict(delta=np.zeros((3, 2)), r_plus=np.zeros(3), r_minus=np.zeros(3), exploration=0.1, top=4), "top"),
         (dict(delta=np.zeros((3, 2)), r_plus=np.full(3, np.nan), r_minus=np.zeros(3), exploration=0.1), "finite"),
@@ -66,3 +66,33 @@ def test_counts_the_roll_outs(task):
 def test_bad_input_is_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         random_search_step(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(n_params=0), "n_params"),
+        (dict(rng=None), "rng"),
+        (dict(n_directions=0), "n_directions"),
+        (dict(n_directions=2.5), "n_directions"),
+        (dict(exploration=np.nan), "exploration"),
+        (dict(top=9), "top"),
+    ],
+)
+def test_estimator_refuses_bad_input(kwargs, match):
+    args = dict(evaluate=lambda th: 0.0, n_params=2, rng=np.random.default_rng(0), n_directions=8, exploration=0.1)
+    with pytest.raises(ValueError, match=match):
+        random_search_estimator(**{**args, **kwargs})
+
+
+@pytest.mark.parametrize("theta, match", [(np.array([np.nan, 0.0]), "theta"), (np.zeros(3), "theta")])
+def test_estimate_refuses_bad_theta(theta, match):
+    est = random_search_estimator(lambda th: 0.0, 2, np.random.default_rng(0))
+    with pytest.raises(ValueError, match=match):
+        est(theta)
+
+
+def test_nan_return_is_named():
+    est = random_search_estimator(lambda th: float("nan"), 2, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="r_plus"):
+        est(np.zeros(2))

@@ -6,7 +6,7 @@
 one ``pymunk.Space`` (they have no shapes, so they never interact), so one ``space.step`` advances
 them all and the Python overhead is paid once per batch instead of once per pendulum. Reset seeds
 sub-environment ``i`` with ``seed + i``, as ``SyncVectorEnv`` does, so a batch equals ``n`` single
-environments step for step (tests/policy_gradient/test_swing_up.py checks it).
+environments step for step (tests/policy_gradient/test_pendulum_swing_up.py checks it).
 
 ## Action Space
 ``Box(-1, 1, (n, 1), float32)``: the torque ``τ = τ_max·a`` on each rod (``max_torque``, default 2 N·m).
@@ -26,7 +26,8 @@ Truncated after ``max_episode_steps`` (200), never terminated; next-step autores
 
 ## Arguments
 ``num_envs``, ``max_episode_steps``, and the single environment's ``max_torque``, ``dt``,
-``substeps``, ``mass``, ``length``, ``max_speed`` (validated by it). No rendering (``render_mode``
+``substeps``, ``mass``, ``length``, ``max_speed`` (validated by it: finite, > 0; counts integral ≥ 1,
+else ``ValueError``). No rendering (``render_mode``
 must be None; render a single environment).
 """
 
@@ -40,6 +41,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .._validation import count, real_array
 from .pendulum import GRAVITY, PendulumSwingUpEnv, add_rod, observation, swing_up_reward
 
 __all__ = ["PendulumSwingUpVectorEnv"]
@@ -58,10 +60,7 @@ class PendulumSwingUpVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int = 200, render_mode: str | None = None,
                  **physics: Any) -> None:
-        if not (int(num_envs) == num_envs and num_envs >= 1):
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if not (int(max_episode_steps) == max_episode_steps and max_episode_steps >= 1):
-            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+        num_envs, max_episode_steps = count("num_envs", num_envs), count("max_episode_steps", max_episode_steps)
         if render_mode is not None:
             raise ValueError("the batched pendulum does not render; use gym.make('course/PendulumSwingUp-v0', "
                              "render_mode='rgb_array') for pictures")
@@ -108,7 +107,7 @@ class PendulumSwingUpVectorEnv(VectorEnv):
     def step(self, actions):
         if self._rods[0] is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(actions, dtype=np.float64)
+        a = real_array("actions", actions, finite=False)
         if a.shape != self.action_space.shape:
             raise ValueError(f"actions must have shape {self.action_space.shape}, got shape {a.shape}")
         if not np.all(np.isfinite(a)):
@@ -136,6 +135,9 @@ class PendulumSwingUpVectorEnv(VectorEnv):
         truncated[self._prev_done] = False
         self._prev_done = truncated.copy()
         phi, w = self._state()
+        if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(w))):
+            raise ValueError(f"the pendulum simulation became non-finite; the parameters dt = {self.dt:g}, "
+                             f"mass = {self.mass:g}, length = {self.length:g} are out of a physically sensible range")
         return observation(phi, w, self.max_speed), reward, terminated, truncated, {}
 
     def close_extras(self, **kwargs: Any) -> None:

@@ -1,16 +1,18 @@
-"""The swing-up policy class (features.py) and the batched pymunk pendulum (envs/pendulum_vector.py)."""
+"""The swing-up policy class (features.py) and the batched pymunk pendulum (envs/pendulum_vector.py), and that PendulumSwingUp is learned."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-import course.policy_gradient.envs  # noqa: F401  (registers course/...)
+import course.policy_gradient.envs as course_envs
+from course.policy_gradient import comparison as C
 from course.policy_gradient.envs.pendulum_vector import PendulumSwingUpVectorEnv
 from course.policy_gradient.features import FeaturePolicy, SwingUpFeatures, quadratic_features, upright_fraction
 from course.policy_gradient.policies import LinearGaussianPolicy
 from course.policy_gradient.rollouts import rollout_vector_env
 
 ENV = "course/PendulumSwingUp-v0"
+gym.register_envs(course_envs)
 
 
 def test_vector_env_equals_single_envs_step_for_step():
@@ -40,10 +42,12 @@ def test_vector_env_refuses_bad_input():
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros((3, 1)))
     env.reset(seed=0)
-    for bad, match in [(np.zeros((2, 1)), "shape"), (np.full((3, 1), np.nan), "finite"), (np.full((3, 1), 2.0), r"\[-1, 1\]")]:
+    for bad, match in [(np.zeros((2, 1)), "shape"), (np.full((3, 1), np.nan), "finite"), (np.full((3, 1), 2.0), r"\[-1, 1\]"),
+                       (np.zeros((3, 1), complex), "real"), ([["a"], ["b"], ["c"]], "numeric")]:
         with pytest.raises(ValueError, match=match):
             env.step(bad)
-    for kwargs, match in [({"num_envs": 0}, "num_envs"), ({"num_envs": 2, "mass": -1.0}, "positive"),
+    for kwargs, match in [({"num_envs": 0}, "num_envs"), ({"num_envs": 2.5}, "num_envs"), ({"num_envs": 2, "mass": -1.0}, "mass"),
+                          ({"num_envs": 2, "length": np.nan}, "length"), ({"num_envs": 2, "max_episode_steps": 0}, "max_episode_steps"),
                           ({"num_envs": 2, "render_mode": "rgb_array"}, "render")]:
         with pytest.raises(ValueError, match=match):
             PendulumSwingUpVectorEnv(**kwargs)
@@ -104,3 +108,20 @@ def test_quadratic_features_and_upright_fraction():
     assert upright_fraction(states, np.ones((3, 60))) == pytest.approx(2 / 3)
     with pytest.raises(ValueError, match="last"):
         upright_fraction(states, np.ones((3, 60)), last=61)
+
+
+def test_swing_up_is_learned_from_zero():
+    """Basic random search (α = 1, ν = 1, 6 directions) on the swing-up features, from θ = 0 (the rod
+    just hangs: no episode upright, mean return about -1300), within 10 iterations of 12 roll-outs
+    reaches the task's success criterion on 20 held-out greedy episodes — 90 % of them within 15° of
+    upright for their last 50 steps — and a mean return better than -π²·T/4, the cost of 50 of the
+    200 steps hanging at the bottom (π² each). A few seconds of CPU."""
+    task = C.swing_up_task(n_iterations=10, eval_every=2)
+    run = C.run_method(task, "random search", {"alpha": 1.0, "exploration": 1.0}, seed=0)
+    assert run.scores[0] == 0.0 and not run.diverged
+    assert run.reached is not None and run.final >= task.target == 0.9
+    env = gym.make_vec(ENV, 20, vectorization_mode="vector_entry_point")
+    start = rollout_vector_env(env, task.policy, task.theta0, np.random.default_rng(1), deterministic=True)
+    end = rollout_vector_env(env, task.policy, run.theta, np.random.default_rng(1), deterministic=True)
+    assert start.undiscounted_returns.mean() < -np.pi**2 * 200 / 2
+    assert end.undiscounted_returns.mean() > -np.pi**2 * 200 / 4, end.undiscounted_returns
