@@ -209,7 +209,18 @@ def _budget(task: ComparisonTask) -> float:
 def run_method(task: ComparisonTask, method: str, hyper: dict, seed: int) -> Run:
     """Train ``method`` with hyper-parameters ``hyper`` on ``task`` from θ₀ with ``seed`` (all of its
     randomness); every method gets the same budget (``n_iterations × batch`` roll-outs, or
-    ``max_env_steps``). A run whose iterate becomes unusable is scored -∞ from then on."""
+    ``max_env_steps``). A run whose iterate becomes unusable is scored -∞ from then on.
+
+    Examples
+    --------
+    30 eNAC iterations of 40 roll-outs with KL steps ε = 0.03 on the LQR (score: minus the gap to J*):
+
+    >>> from course.policy_gradient import lqr
+    >>> task = lqr_task(lqr.default_lqr(), batch=40, n_iterations=30)
+    >>> run = run_method(task, "eNAC", {"epsilon": 0.03}, seed=0)
+    >>> round(float(run.scores[0]), 2), round(run.final, 2), run.reached is None
+    (-3.09, -0.23, True)
+    """
     if not isinstance(task, ComparisonTask):
         raise ValueError(f"task must be a ComparisonTask (e.g. comparison.lqr_task(lqr.default_lqr())), got {type(task).__name__}")
     hyper = _check_hyper(method, hyper)

@@ -53,6 +53,17 @@ class SwingUpFeatures:
     angle the torque limit can still hold against gravity, ``φ_h = arcsin(τ_max / (m g l/2))``
     (0.42 rad for the default pendulum), not a tuned value. A policy linear in these three
     features (``θ = (k_E, k_p, k_d)``, ``k_E > 0``, ``k_p, k_d < 0``) swings up and balances.
+
+    Examples
+    --------
+    At the bottom and moving, only the pumping feature is on; near the top, only the balancing ones:
+
+    >>> feats = SwingUpFeatures()
+    >>> round(feats.gate_width, 2)
+    0.42
+    >>> feats(np.array([[-1.0, 0.0, 2.0], [np.cos(0.1), np.sin(0.1), 0.0]])).round(3)
+    array([[0.486, 0.   , 0.   ],
+           [0.   , 0.097, 0.   ]])
     """
 
     mass: float = 1.0
@@ -95,6 +106,15 @@ class FeaturePolicy:
 
     Every method of the :class:`~course.policy_gradient.policies.Policy` protocol is the inner
     policy's at ``φ(x)``; roll-outs store the raw ``x``, so baselines and task measures see the state.
+
+    Examples
+    --------
+    >>> from course.policy_gradient.policies import LinearGaussianPolicy
+    >>> pol = FeaturePolicy(SwingUpFeatures(), LinearGaussianPolicy.with_std(3, 1, 0.3))
+    >>> pol.n_states, pol.n_actions, pol.n_params
+    (3, 1, 3)
+    >>> pol.mode(np.array([3.0, -10.0, -10.0]), np.array([[-1.0, 0.0, 2.0]])).round(3)
+    array([[1.458]])
     """
 
     features: FeatureMap

@@ -37,6 +37,19 @@ def test_vector_env_equals_single_envs_step_for_step():
         assert s1[3].all() == (k == 199)
 
 
+def test_vector_env_gives_the_single_envs_trajectories():
+    """A whole batch of roll-outs of the stochastic swing-up policy with the same generator: the
+    batched env and SyncVectorEnv over single envs give the same states, actions, rewards and returns."""
+    task = C.swing_up_task()
+    theta = np.array([3.0, -10.0, -10.0])
+    out = [rollout_vector_env(gym.make_vec(ENV, 6, vectorization_mode=mode), task.policy, theta,
+                              np.random.default_rng(5), gamma=0.99) for mode in ("vector_entry_point", "sync")]
+    for field in ("states", "actions", "masks"):
+        np.testing.assert_allclose(getattr(out[0], field), getattr(out[1], field), atol=1e-5)
+    np.testing.assert_allclose(out[0].rewards, out[1].rewards, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(out[0].returns, out[1].returns, rtol=1e-6)
+
+
 def test_vector_env_refuses_bad_input():
     env = PendulumSwingUpVectorEnv(3)
     with pytest.raises(RuntimeError, match="reset"):

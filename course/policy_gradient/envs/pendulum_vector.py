@@ -54,7 +54,21 @@ _angular_velocity = pymunk.Body.angular_velocity.fget
 
 
 class PendulumSwingUpVectorEnv(VectorEnv):
-    """``num_envs`` pymunk pendulum swing-ups stepped together (see the module docstring)."""
+    """``num_envs`` pymunk pendulum swing-ups stepped together (see the module docstring).
+
+    Examples
+    --------
+    >>> import gymnasium as gym
+    >>> import course.policy_gradient.envs as course_envs
+    >>> gym.register_envs(course_envs)
+    >>> env = gym.make_vec("course/PendulumSwingUp-v0", 4, vectorization_mode="vector_entry_point")
+    >>> type(env.unwrapped).__name__
+    'PendulumSwingUpVectorEnv'
+    >>> obs, info = env.reset(seed=0)
+    >>> obs, reward, terminated, truncated, info = env.step(np.zeros((4, 1), dtype=np.float32))
+    >>> obs.shape, reward.shape, truncated
+    ((4, 3), (4,), array([False, False, False, False]))
+    """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
