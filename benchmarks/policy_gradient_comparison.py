@@ -14,7 +14,7 @@ around the best, the same resolution for vanilla, NPG and eNAC; a factor ~3 else
 
 Prints, per task, the table (seeds that reached the target; budget to reach it, median [IQR]; final
 score, median [IQR]; the hyper-parameters tuning chose), the tuning grid's scores, and at the end the
-verdict numbers the notebooks quote (copied into comparison.TUNED by hand after a run).
+verdict numbers the notebooks quote and the chosen hyper-parameters as a ``TUNED = {...}`` line.
 """
 
 from __future__ import annotations

@@ -146,6 +146,11 @@ class Run:
     def final(self) -> float:
         return float(self.scores[-1])
 
+    @property
+    def success(self) -> bool:
+        """The run reached the task's target (``reached`` is not None) without diverging."""
+        return self.reached is not None and not self.diverged
+
 
 def fd_perturbations(task: ComparisonTask) -> int:
     """Number I of finite-difference perturbations (and of random-search directions): the lecture's

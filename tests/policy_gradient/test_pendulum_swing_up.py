@@ -106,8 +106,13 @@ def test_feature_policy_delegates_to_the_inner_policy():
     np.testing.assert_array_equal(pol.fisher(theta, x), inner.fisher(theta, phi))
     with pytest.raises(ValueError, match="inputs"):
         FeaturePolicy(feats, LinearGaussianPolicy.with_std(4, 1, 0.3))
-    with pytest.raises(ValueError, match="positive"):
-        SwingUpFeatures(max_torque=0.0)
+    for kwargs, match in [({"max_torque": 0.0}, "max_torque"), ({"mass": np.nan}, "mass"), ({"length": "1"}, "length")]:
+        with pytest.raises(ValueError, match=match):
+            SwingUpFeatures(**kwargs)
+    with pytest.raises(ValueError, match="states"):
+        feats(np.full((2, 3), np.inf))
+    with pytest.raises(ValueError, match="last axis"):
+        feats(np.zeros((2, 4)))
 
 
 def test_quadratic_features_and_upright_fraction():
@@ -132,7 +137,7 @@ def test_swing_up_is_learned_from_zero():
     task = C.swing_up_task(n_iterations=10, eval_every=2)
     run = C.run_method(task, "random search", {"alpha": 1.0, "exploration": 1.0}, seed=0)
     assert run.scores[0] == 0.0 and not run.diverged
-    assert run.reached is not None and run.final >= task.target == 0.9
+    assert run.success and run.final >= task.target == 0.9
     env = gym.make_vec(ENV, 20, vectorization_mode="vector_entry_point")
     start = rollout_vector_env(env, task.policy, task.theta0, np.random.default_rng(1), deterministic=True)
     end = rollout_vector_env(env, task.policy, run.theta, np.random.default_rng(1), deterministic=True)
