@@ -6,7 +6,9 @@ Importing this module registers (idempotently)
 * ``course/Throw-v0`` — a 2-link arm throws a ball at a target; the action parameterises a movement
   primitive (episodic, one step), :class:`~course.policy_gradient.envs.throw.ThrowEnv`;
 * ``course/PendulumSwingUp-v0`` — torque-limited pendulum swing-up on a pymunk pivot joint,
-  :class:`~course.policy_gradient.envs.pendulum.PendulumSwingUpEnv` (200 steps).
+  :class:`~course.policy_gradient.envs.pendulum.PendulumSwingUpEnv` (200 steps); its batched version
+  :class:`~course.policy_gradient.envs.pendulum_vector.PendulumSwingUpVectorEnv` is the
+  ``vector_entry_point`` (``gym.make_vec(..., vectorization_mode="vector_entry_point")``).
 
 Use it as Gymnasium 1.x asks of third-party environments::
 
@@ -23,9 +25,10 @@ import gymnasium
 import numpy as np
 
 from .pendulum import PendulumSwingUpEnv
+from .pendulum_vector import PendulumSwingUpVectorEnv
 from .throw import ThrowEnv
 
-__all__ = ["ThrowEnv", "PendulumSwingUpEnv", "ENV_IDS", "CARTPOLE_STATE_SCALE"]
+__all__ = ["ThrowEnv", "PendulumSwingUpEnv", "PendulumSwingUpVectorEnv", "ENV_IDS", "CARTPOLE_STATE_SCALE"]
 
 ENV_IDS = ("course/Throw-v0", "course/PendulumSwingUp-v0")
 
@@ -38,12 +41,14 @@ CARTPOLE_STATE_SCALE.setflags(write=False)
 
 def _register() -> None:
     specs = {
-        "course/Throw-v0": ("course.policy_gradient.envs.throw:ThrowEnv", 1),
-        "course/PendulumSwingUp-v0": ("course.policy_gradient.envs.pendulum:PendulumSwingUpEnv", 200),
+        "course/Throw-v0": ("course.policy_gradient.envs.throw:ThrowEnv", 1, None),
+        "course/PendulumSwingUp-v0": ("course.policy_gradient.envs.pendulum:PendulumSwingUpEnv", 200,
+                                      "course.policy_gradient.envs.pendulum_vector:PendulumSwingUpVectorEnv"),
     }
-    for env_id, (entry_point, steps) in specs.items():
+    for env_id, (entry_point, steps, vector_entry_point) in specs.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=steps)
+            gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=steps,
+                               vector_entry_point=vector_entry_point)
 
 
 _register()
