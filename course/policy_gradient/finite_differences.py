@@ -16,6 +16,7 @@ from __future__ import annotations
 from typing import Callable, Literal
 
 import numpy as np
+import scipy.stats
 
 from ._validation import count, generator, number, option, real_array
 from .trajectories import GradientEstimate, Trajectories
@@ -28,7 +29,7 @@ __all__ = [
     "central_differences",
 ]
 
-KINDS = ("gaussian", "rademacher", "antithetic", "coordinate")
+KINDS = ("gaussian", "rademacher", "antithetic", "coordinate", "orthogonal")
 METHODS = ("forward", "central")
 
 
@@ -37,7 +38,7 @@ def perturbations(
     rng: np.random.Generator,
     scale: float | np.ndarray = 0.1,
     n_perturbations: int | None = None,
-    kind: Literal["gaussian", "rademacher", "antithetic", "coordinate"] = "gaussian",
+    kind: Literal["gaussian", "rademacher", "antithetic", "coordinate", "orthogonal"] = "gaussian",
 ) -> np.ndarray:
     """Perturbation matrix ``ΔΘ`` of shape ``(I, K)``, default ``I = 2K`` (lecture §3.2).
 
@@ -46,7 +47,11 @@ def perturbations(
     * ``"antithetic"``: Gaussian pairs ``±δθ``. Then ``ΔΘᵀ1 = 0``: ``J_ref`` would cancel from a
       forward regression, which would then be the central estimator on I/2 directions, so
       :func:`finite_difference_gradient` refuses the combination with ``method="forward"``;
-    * ``"coordinate"``: ``±scale·e_k`` for every k (I = 2K, the textbook scheme; also ``ΔΘᵀ1 = 0``).
+    * ``"coordinate"``: ``±scale·e_k`` for every k (I = 2K, the textbook scheme; also ``ΔΘᵀ1 = 0``);
+    * ``"orthogonal"``: I/K blocks of K random orthonormal directions (Haar, scipy.stats.ortho_group)
+      of length ``scale·√K``: the Gaussian kind's second moment exactly, ``ΔΘᵀΔΘ = I·scale²·Id``,
+      so the regression is never ill-conditioned (Gaussian rows: ``E(ΔΘᵀΔΘ)⁻¹ = Id/(scale²(I-K-1))``,
+      noisier by ``I/(I-K-1)`` at a fixed budget; lecture §3.2, "I ≈ 2K"). I must be a multiple of K.
 
     ``scale`` may be a vector (one size per parameter), finite and positive.
     """
@@ -68,6 +73,13 @@ def perturbations(
             raise ValueError(f"antithetic perturbations come in ± pairs: n_perturbations must be even, got {i}")
         half = rng.standard_normal((i // 2, n_params))
         d = np.concatenate([half, -half])
+    elif kind == "orthogonal":
+        if i % n_params:
+            raise ValueError(f"orthogonal perturbations come in blocks of K = {n_params} directions: n_perturbations "
+                             f"must be a multiple of {n_params}, got {i}")
+        blocks = [scipy.stats.ortho_group.rvs(n_params, random_state=rng) if n_params > 1 else rng.choice([-1.0, 1.0], (1, 1))
+                  for _ in range(i // n_params)]
+        d = np.sqrt(n_params) * np.concatenate(blocks)
     else:
         if i % (2 * n_params):
             raise ValueError(f"coordinate perturbations need a multiple of 2K = {2 * n_params}, got {i}")
