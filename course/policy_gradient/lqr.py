@@ -49,7 +49,7 @@ __all__ = [
     "optimal_return",
     "simulate",
     "sample_returns",
-    "return_variance",
+    "return_moments",
     "default_lqr",
     "ill_conditioned_lqr",
     "rescale_states",
@@ -330,6 +330,15 @@ def _combine(coefficients: np.ndarray, parts: list, shape: tuple[int, ...]) -> n
     return np.zeros(shape) if out is None else out
 
 
+def _parameter_stack(task: LQR, theta) -> np.ndarray:
+    """θ as a stack of gain matrices ``(B, m, n)``, from one vector ``(K,)`` or a stack ``(B, K)``."""
+    th = real_array("theta", theta)
+    k = task.n_params
+    if th.shape != (k,) and not (th.ndim == 2 and th.shape[1] == k and th.shape[0] > 0):
+        raise ValueError(f"theta must be one parameter vector ({k},) or a stack of them (B, {k}); got shape {th.shape}")
+    return th.reshape(-1, task.n_actions, task.n_states)
+
+
 def sample_returns(task: LQR, theta: np.ndarray, n_rollouts: int, rng: np.random.Generator) -> np.ndarray:
     """The returns ``Σ_k γ^k r_k`` of ``n_rollouts`` roll-outs with the task's policy, and nothing else:
     the roll-outs of :func:`simulate` (the same random numbers in the same order, so
@@ -338,51 +347,58 @@ def sample_returns(task: LQR, theta: np.ndarray, n_rollouts: int, rng: np.random
 
     ``theta``: one parameter vector ``(K,)``, or a stack ``(B, K)``; then the result is ``(B, n_rollouts)``
     and all ``B·n_rollouts`` roll-outs advance together — the finite-difference sweeps of lecture §3.2
-    evaluate hundreds of perturbed policies per step this way. The state is kept per component
-    (``n_states`` arrays of shape ``(B, n)``): for the course's small systems, ``n_states²`` vector
-    operations per step are several times faster than matrix products over a length-2 axis.
+    evaluate hundreds of perturbed policies per step this way. Large stacks keep the state per
+    component (``n_states`` arrays of shape ``(B, n)``: for the course's small systems ``n_states²``
+    vector operations per step are several times faster than matrix products over a length-2 axis);
+    small ones use the matrix products, which have less overhead per step.
     """
     n_rollouts = count("n_rollouts", n_rollouts)
     generator(rng)
-    th = real_array("theta", theta)
-    k = task.n_params
-    if th.shape != (k,) and not (th.ndim == 2 and th.shape[1] == k and th.shape[0] > 0):
-        raise ValueError(f"theta must be one parameter vector ({k},) or a stack of them (B, {k}); got shape {th.shape}")
-    gains = th.reshape(-1, task.n_actions, task.n_states)              # (B, m, n)
+    gains = _parameter_stack(task, theta)                              # (B, m, n)
     b, m, n = gains.shape
     shape = (b, n_rollouts)
     chol_w = np.linalg.cholesky(task.W)
-    x0 = rng.multivariate_normal(np.zeros(n), task.Sigma0, size=shape, method="eigh")
-    x = [x0[..., i] for i in range(n)]
     noisy = np.any(task.process_noise)
+    x = rng.multivariate_normal(np.zeros(n), task.Sigma0, size=shape, method="eigh")       # (B, N, n)
     returns, weight = np.zeros(shape), 1.0
+    per_component = b * n_rollouts >= 4096
+    if per_component:
+        x = [x[..., i] for i in range(n)]
     for _ in range(task.simulated_horizon):
         z = rng.standard_normal(shape + (m,)) @ chol_w.T
-        u = [z[..., a] + sum(gains[:, a, j, None] * x[j] for j in range(n)) for a in range(m)]
-        cost = sum(_combine(task.Q[i], x, shape) * x[i] for i in range(n)) + sum(_combine(task.R[a], u, shape) * u[a] for a in range(m))
+        if per_component:
+            u = [z[..., a] + sum(gains[:, a, j, None] * x[j] for j in range(n)) for a in range(m)]
+            cost = sum(_combine(task.Q[i], x, shape) * x[i] for i in range(n)) + sum(_combine(task.R[a], u, shape) * u[a] for a in range(m))
+            x = [_combine(task.A[i], x, shape) + _combine(task.B[i], u, shape) for i in range(n)]
+        else:
+            u = x @ gains.transpose(0, 2, 1) + z
+            cost = np.einsum("bni,ij,bnj->bn", x, task.Q, x) + np.einsum("bni,ij,bnj->bn", u, task.R, u)
+            x = x @ task.A.T + u @ task.B.T
         returns -= weight * cost
-        x = [_combine(task.A[i], x, shape) + _combine(task.B[i], u, shape) for i in range(n)]
         if noisy:
             w = rng.multivariate_normal(np.zeros(n), task.process_noise, size=shape, method="eigh")
-            x = [x[i] + w[..., i] for i in range(n)]
+            x = [x[i] + w[..., i] for i in range(n)] if per_component else x + w
         weight *= task.gamma
-    return returns[0] if th.ndim == 1 else returns
+    return returns[0] if np.ndim(theta) == 1 else returns
 
 
-def return_variance(task: LQR, theta: np.ndarray) -> float:
-    """Closed-form variance of one roll-out's return ``Σ_{k<H} γ^k r_k`` (finite horizon; lecture §3.2:
-    a mean of n roll-outs estimates J(θ) with noise ``σ² = return_variance / n``).
+def return_moments(task: LQR, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closed-form mean and variance of one roll-out's return ``Σ_{k<H} γ^k r_k`` (finite horizon;
+    lecture §3.2: a mean of n roll-outs estimates J(θ) with noise variance ``Var / n``).
 
     A roll-out is linear in one standard Gaussian vector ξ (the whitened start state, the policy's
     exploration noise ``ε_k`` and the process noise of every step): ``x_0 = Σ₀^½ξ_0``,
     ``u_k = θx_k + W^½ε_k``, ``x_{k+1} = Ax_k + Bu_k + Σ_w^½w_k``; so ``x_k = X_k ξ``, ``u_k = U_k ξ`` and the
-    return is the quadratic form ``-ξᵀMξ``, ``M = Σ_k γ^k (X_kᵀQX_k + U_kᵀRU_k)``. For ξ ~ N(0, I),
-    ``E = -tr M`` (= :func:`expected_return`) and ``Var = 2‖M‖_F²``.
+    return is the quadratic form ``-ξᵀMξ``, ``M = Σ_k γ^k (X_kᵀQX_k + U_kᵀRU_k)``. For ξ ~ N(0, I) its
+    mean is ``-tr M`` (= :func:`expected_return`) and its variance ``2‖M‖_F²``.
+
+    ``theta``: one parameter vector ``(K,)`` (two floats back) or a stack ``(B, K)`` (two arrays ``(B,)``).
     """
     if task.horizon is None:
-        raise ValueError("return_variance needs a finite horizon (horizon=None has no finite roll-out)")
-    th = task.policy.gain(theta)
-    n, m, h = task.n_states, task.n_actions, task.horizon
+        raise ValueError("return_moments needs a finite horizon (horizon=None has no finite roll-out)")
+    gains = _parameter_stack(task, theta)
+    b, m, n = gains.shape
+    h = task.horizon
 
     def sqrt_psd(c):
         lam, v = np.linalg.eigh(c)
@@ -390,19 +406,21 @@ def return_variance(task: LQR, theta: np.ndarray) -> float:
 
     noisy = bool(np.any(task.process_noise))
     dim = n + h * m + (h - 1) * n * noisy
-    x = np.zeros((n, dim))
-    x[:, :n] = sqrt_psd(task.Sigma0)
+    x = np.zeros((b, n, dim))
+    x[:, :, :n] = sqrt_psd(task.Sigma0)
     chol_w, sqrt_pn = np.linalg.cholesky(task.W), sqrt_psd(task.process_noise)
-    mat = np.zeros((dim, dim))
+    mat = np.zeros((b, dim, dim))
     for k in range(h):
-        u = th @ x
-        u[:, n + k * m:n + (k + 1) * m] += chol_w
-        mat += task.gamma**k * (x.T @ task.Q @ x + u.T @ task.R @ u)
+        u = gains @ x
+        u[:, :, n + k * m:n + (k + 1) * m] += chol_w
+        mat += task.gamma**k * (x.transpose(0, 2, 1) @ task.Q @ x + u.transpose(0, 2, 1) @ task.R @ u)
         x = task.A @ x + task.B @ u
         if noisy and k < h - 1:
             start = n + h * m + k * n
-            x[:, start:start + n] += sqrt_pn
-    return float(2.0 * np.sum(mat * mat))
+            x[:, :, start:start + n] += sqrt_pn
+    mean = -np.trace(mat, axis1=1, axis2=2)
+    variance = 2.0 * np.sum(mat * mat, axis=(1, 2))
+    return (float(mean[0]), float(variance[0])) if np.ndim(theta) == 1 else (mean, variance)
 
 
 def default_lqr(horizon: int | None = 20, gamma: float = 1.0, noise_std: float = 0.5) -> LQR:
