@@ -372,7 +372,7 @@ def sample_returns(task: LQR, theta: np.ndarray, n_rollouts: int, rng: np.random
             x = [_combine(task.A[i], x, shape) + _combine(task.B[i], u, shape) for i in range(n)]
         else:
             u = x @ gains.transpose(0, 2, 1) + z
-            cost = np.einsum("bni,ij,bnj->bn", x, task.Q, x) + np.einsum("bni,ij,bnj->bn", u, task.R, u)
+            cost = ((x @ task.Q) * x).sum(axis=-1) + ((u @ task.R) * u).sum(axis=-1)
             x = x @ task.A.T + u @ task.B.T
         returns -= weight * cost
         if noisy:
