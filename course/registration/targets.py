@@ -1,0 +1,401 @@
+"""Registration targets behind one interface (Lecture §2.2–2.4): closest-point correspondences — foot
+points y_i, normals n_i, signed distances d_i = n_iᵀ(x_i − y_i) and curvature data — of the moved
+source points x_i, from an analytic surface (:class:`SurfaceTarget`, exact normal foot points) or a
+point cloud (:class:`PointCloudTarget`, the nearest target point, through a KD-tree built once).
+
+Both answer in a :class:`Frame`: :func:`~course.registration.register` centres the problem on the
+source and scales it to the source's size, so that the 6x6 systems it solves do not depend on where
+the scans lie or on their units (a unit object 1e9 away from the origin, or 1e-9 across, registers
+like one of size 1 at the origin); a target maps the frame's points to its own coordinates and its
+answers back.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._validation import as_array, as_count, as_points, point_spread
+from .estimation import estimate_curvatures, estimate_normals
+from .surfaces import Surface
+
+__all__ = ["Frame", "Correspondences", "NearestState", "Target", "SurfaceTarget", "PointCloudTarget", "as_target",
+           "find_correspondences", "NEEDS"]
+
+NEEDS = ("points", "normals", "curvatures")
+NEAREST_CANDIDATES = 4  # K of PointCloudTarget.nearest
+PARALLEL_QUERY = 2048   # queries of at least this many points use all cores
+
+
+@dataclass(frozen=True)
+class Frame:
+    """Working coordinates x̃ = (x − center) / scale: registration runs centred on the source and in
+    units of its size (:func:`Frame.of`). Normals and directions do not change; distances scale by
+    1/scale and curvatures by scale."""
+
+    center: np.ndarray
+    scale: float
+
+    @classmethod
+    def of(cls, points: np.ndarray, name: str = "source points") -> "Frame":
+        """The frame centred on the points' centroid with unit RMS radius; a ``ValueError`` when the
+        points coincide or are collinear (:func:`~course.registration._validation.point_spread`)."""
+        return cls(*point_spread(points, name))
+
+    @property
+    def is_identity(self) -> bool:
+        return self.scale == 1.0 and not self.center.any()
+
+    def to_local(self, x: np.ndarray) -> np.ndarray:
+        return x if self.is_identity else (x - self.center) / self.scale
+
+    def to_world(self, x: np.ndarray) -> np.ndarray:
+        return x if self.is_identity else self.center + self.scale * x
+
+    def pose_to_world(self, T: np.ndarray) -> np.ndarray:
+        """The world transform of a frame transform T: x ↦ center + scale · T((x − center)/scale)."""
+        W = T.copy()
+        W[:3, 3] = self.center + self.scale * T[:3, 3] - T[:3, :3] @ self.center
+        return W
+
+    def pose_to_local(self, T: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`pose_to_world`."""
+        L = T.copy()
+        L[:3, 3] = (T[:3, 3] + T[:3, :3] @ self.center - self.center) / self.scale
+        return L
+
+
+IDENTITY = Frame(np.zeros(3), 1.0)
+
+
+@dataclass(frozen=True)
+class Correspondences:
+    """Matched pairs for the source points with a correspondence within the maximum distance, in the
+    frame the target was asked in.
+
+    ``index`` (m,) indices into the source; ``x`` (m, 3) source points; ``foot`` y (m, 3);
+    ``normal`` n (m, 3) or None; ``distance`` d = nᵀ(x − y) (m,) or None; ``curvatures`` κ (m, 2)
+    and ``directions`` (m, 2, 3) or None; ``n_source`` the number of source points; ``state`` what the
+    target can reuse at the next query of the same source points (:meth:`PointCloudTarget.nearest`);
+    ``target_index`` (m,) the matched target points of a point cloud (Open3D's ``correspondence_set``
+    is ``np.stack([index, target_index], 1)``), None for a surface.
+    """
+
+    index: np.ndarray
+    x: np.ndarray
+    foot: np.ndarray
+    normal: np.ndarray | None
+    distance: np.ndarray | None
+    curvatures: np.ndarray | None
+    directions: np.ndarray | None
+    n_source: int
+    state: "NearestState | None" = None
+    target_index: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    @cached_property
+    def residual(self) -> np.ndarray:
+        """f_i = x_i − y_i (m, 3)."""
+        return self.x - self.foot
+
+    @property
+    def fitness(self) -> float:
+        """Fraction of source points that have a correspondence (as Open3D's ``fitness``)."""
+        return len(self.index) / self.n_source if self.n_source else 0.0
+
+    @property
+    def inlier_rmse(self) -> float:
+        """√(mean ‖x_i − y_i‖²) over the correspondences (point-to-point, as Open3D's ``inlier_rmse``)."""
+        if len(self.index) == 0:
+            return 0.0
+        f = self.residual
+        return float(np.sqrt(np.einsum("ij,ij->", f, f) / len(f)))
+
+
+class Target(ABC):
+    """What registration asks of a target. Every method takes points ``x`` (n, 3) in ``frame``
+    coordinates and answers in them."""
+
+    @abstractmethod
+    def correspondences(self, x: np.ndarray, max_distance: float = np.inf, need: str = "normals",
+                        state: "NearestState | None" = None, frame: Frame = IDENTITY) -> Correspondences:
+        """Closest points y_i of the x_i, keeping the pairs with ‖x_i − y_i‖ ≤ ``max_distance``.
+
+        ``need``: "points" (foot points only), "normals" (also n_i and d_i = n_iᵀ(x_i − y_i)) or
+        "curvatures" (also κ_ij and the principal directions n_ij). ``state``: the ``state`` of the
+        previous answer for the same source points (a hint that saves work; never changes the answer)."""
+
+    @abstractmethod
+    def nearest_distance(self, x: np.ndarray, frame: Frame = IDENTITY) -> np.ndarray:
+        """Distance of each x_i to the target (frame units)."""
+
+    @abstractmethod
+    def normals_at(self, corr: Correspondences, frame: Frame = IDENTITY) -> np.ndarray | None:
+        """Unit normals (m, 3) of the target at the foot points of ``corr`` (found in ``frame``), or None
+        when the target has none at hand (a point cloud whose normals were neither given nor estimated)."""
+
+
+def _check_need(need: str) -> None:
+    if need not in NEEDS:
+        raise ValueError(f"need must be 'points', 'normals' or 'curvatures', got {need!r}")
+
+
+class SurfaceTarget(Target):
+    """An analytic :class:`~course.registration.surfaces.Surface` as a target: exact normal foot points,
+    normals, signed distances and principal curvatures."""
+
+    def __init__(self, surface: Surface):
+        if not isinstance(surface, Surface):
+            raise ValueError(f"surface must be a Surface, got {type(surface).__name__}")
+        self.surface = surface
+
+    def correspondences(self, x, max_distance=np.inf, need="normals", state=None, frame=IDENTITY):
+        _check_need(need)
+        fp = self.surface.closest_point(frame.to_world(x))
+        n = len(x)
+        distance = fp.distance / frame.scale
+        keep = np.flatnonzero(np.abs(distance) <= max_distance) if np.isfinite(max_distance) else np.arange(n)
+        sl = (lambda a: a[keep]) if len(keep) < n else (lambda a: a)
+        return Correspondences(keep, sl(x), sl(frame.to_local(fp.point)), sl(fp.normal), sl(distance),
+                               sl(fp.curvatures * frame.scale), sl(fp.directions), n)
+
+    def nearest_distance(self, x, frame=IDENTITY):
+        return np.abs(self.surface.signed_distance(frame.to_world(x))) / frame.scale
+
+    def normals_at(self, corr, frame=IDENTITY):
+        return corr.normal if corr.normal is not None else self.surface.closest_point(frame.to_world(corr.x)).normal
+
+
+@dataclass(frozen=True)
+class NearestState:
+    """What :meth:`PointCloudTarget.nearest` keeps between calls for the same source points: the
+    position ``reference`` (n, 3) at which each point was last queried, the indices ``candidates``
+    (n, K) of its K nearest target points then (m where fewer lay within the query bound), and a radius
+    ``clear`` (n,): every other target point lies at least that far from the reference (−inf: no
+    certificate, the row was queried for its nearest point only); ``margin2`` (n,) the squared
+    distance a point may move with its nearest candidate unchanged."""
+
+    reference: np.ndarray
+    candidates: np.ndarray
+    clear: np.ndarray
+    margin2: np.ndarray
+
+
+def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
+    length = np.linalg.norm(a, axis=-1)
+    bad = ~(length > 1e-12 * max(1.0, float(length.max(initial=0.0))))
+    if bad.any():
+        rows = np.flatnonzero(bad.reshape(len(a), -1).any(axis=1))
+        raise ValueError(f"{name}: {int(bad.sum())} vectors have (nearly) zero length (first at row {int(rows[0])}); "
+                         "unit vectors are needed")
+    return a / length[..., None]
+
+
+class PointCloudTarget(Target):
+    """A target point cloud (m, 3) with optional normals (m, 3) and curvature data κ (m, 2),
+    directions (m, 2, 3), validated here once; the KD-tree is built here once. Missing normals and
+    curvatures are estimated on first use (:mod:`course.registration.estimation`, ``k`` neighbours).
+    ``cache_neighbours=False`` turns off the nearest-neighbour candidates of :meth:`nearest` (every query
+    goes to the KD-tree)."""
+
+    def __init__(
+        self,
+        points: np.ndarray,
+        normals: np.ndarray | None = None,
+        curvatures: np.ndarray | None = None,
+        directions: np.ndarray | None = None,
+        k: int = 16,
+        cache_neighbours: bool = True,
+    ):
+        self.points = as_points(points, "target points", min_points=3)
+        point_spread(self.points, "target points")
+        m = len(self.points)
+        if normals is not None:
+            normals = as_points(normals, "target normals")
+            if len(normals) != m:
+                raise ValueError(f"target normals must have shape ({m}, 3), got {normals.shape}")
+            normals = _unit_rows(normals, "target normals")
+        if (curvatures is None) != (directions is None):
+            raise ValueError("give both curvatures (m, 2) and directions (m, 2, 3), or neither")
+        if curvatures is not None:
+            curvatures = as_array(curvatures, "target curvatures")
+            directions = as_array(directions, "target directions")
+            if curvatures.shape != (m, 2) or directions.shape != (m, 2, 3):
+                raise ValueError(f"curvatures must have shape ({m}, 2) and directions ({m}, 2, 3), got "
+                                 f"{curvatures.shape} and {directions.shape}")
+            for a, what in ((curvatures, "target curvatures"), (directions, "target directions")):
+                if not np.isfinite(a).all():
+                    rows = np.flatnonzero(~np.isfinite(a.reshape(m, -1)).all(axis=1))
+                    raise ValueError(f"{what} contain NaN or inf in {rows.size} rows (first row {int(rows[0])})")
+            directions = _unit_rows(directions, "target directions")
+        self._normals, self._curvatures, self._directions = normals, curvatures, directions
+        self.k = as_count(k, "k", minimum=3)
+        self.cache_neighbours = bool(cache_neighbours)
+        # Sliding-midpoint splits without shrinking nodes to the data: measured 2.2x faster than
+        # scipy's default (balanced, compact) for the first queries of a 10-degree start, when source
+        # points lie far from the target compared with its spacing (32k queries, 200k target: 94 vs
+        # 211 ms), and 1.9x faster to build; queries near convergence are about as fast.
+        self._tree = cKDTree(self.points, leafsize=32, balanced_tree=False, compact_nodes=False)
+        self._padded = np.vstack([self.points, np.full((1, 3), np.inf)])  # index m: "no point"
+        sample = self.points[:: max(1, m // 256)]
+        self._spacing = float(np.median(self._tree.query(sample, k=2)[0][:, 1]))  # typical point spacing
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def normals(self) -> np.ndarray:
+        """Unit normals (m, 3): as given, or estimated by local PCA on first use."""
+        if self._normals is None:
+            self._normals = estimate_normals(self.points, k=self.k, tree=self._tree)
+        return self._normals
+
+    def curvature_data(self) -> tuple[np.ndarray, np.ndarray]:
+        """(κ (m, 2), directions (m, 2, 3)): as given, or estimated by local quadrics on first use."""
+        if self._curvatures is None:
+            est = estimate_curvatures(self.points, self.normals, k=max(self.k, 20), tree=self._tree)
+            self._curvatures, self._directions = est.curvatures, est.directions
+        return self._curvatures, self._directions
+
+    def nearest(self, x: np.ndarray, state: NearestState | None = None,
+                max_distance: float = np.inf) -> tuple[np.ndarray, np.ndarray, NearestState | None]:
+        """Exact nearest target point of each x_i (world coordinates) within ``max_distance``:
+        (distances, indices, state for the next call); distance inf and index m where there is none.
+
+        A KD-tree query at a reference position x⁰_i returns the K nearest target points of x⁰_i
+        (within twice ``max_distance``) and the radius D_i beyond which all the others lie. When x_i has
+        moved by δ_i = ‖x_i − x⁰_i‖, every other target point is at least D_i − δ_i away from it, so if the
+        nearest of the K candidates is closer than that, it is the nearest target point (and if no
+        candidate lies within ``max_distance`` while D_i − δ_i exceeds it, no target point does); while
+        δ_i < (d2_i − d1_i)/2, d1_i and d2_i the two nearest distances at x⁰_i, the nearest has not changed.
+        Only the points without such a certificate are queried again. Registration moves points less
+        and less, so late iterations query few points."""
+        idx, state = self._nearest_index(x, state, max_distance)
+        diff = x - self._padded[idx]
+        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        found = dist <= max_distance
+        return np.where(found, dist, np.inf), np.where(found, idx, len(self.points)), state
+
+    def _nearest_index(self, x: np.ndarray, state: NearestState | None,
+                       max_distance: float) -> tuple[np.ndarray, NearestState | None]:
+        """The index of the exact nearest target point of each x_i, or m where certainly no target point
+        lies within ``max_distance`` (an index < m may still lie farther: callers compare the distance).
+
+        While the points move by more than the target's spacing (the first iterations from a far start),
+        certificates would not hold at the next call: they are queried for their nearest point only,
+        within ``max_distance``, as Open3D does; once they move less, for K candidates."""
+        m = len(self.points)
+        if not self.cache_neighbours:
+            return self._query(x, 1, max_distance)[1][:, 0], None
+        if state is None or len(state.reference) != len(x):
+            idx, state = self._requery(x, np.arange(len(x)), None, max_distance, certify=False)
+            return idx, state
+        moved = x - state.reference
+        delta2 = np.einsum("ij,ij->i", moved, moved)
+        idx = state.candidates[:, 0].copy()
+        check = np.flatnonzero(~(delta2 < state.margin2))  # the others kept their nearest candidate
+        if not check.size:
+            return idx, state
+        usable = np.isfinite(state.clear[check])  # rows queried with K candidates
+        cert, rest = check[usable], check[~usable]
+        if cert.size:
+            cand = state.candidates[cert]
+            diff = np.take(self._padded, cand, axis=0) - x[cert, None, :]
+            dc = np.einsum("nkj,nkj->nk", diff, diff)
+            col = np.argmin(dc, axis=1)
+            nearest = np.sqrt(dc[np.arange(len(cert)), col])
+            certain = state.clear[cert] - np.sqrt(delta2[cert])
+            is_candidate = nearest <= certain
+            none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
+            idx[cert] = np.where(is_candidate, cand[np.arange(len(cert)), col], m)
+            rest = np.concatenate([rest, cert[~(is_candidate | none_within)]])
+        if rest.size:
+            certify = np.median(delta2) < self._spacing**2  # the points move less than the target's spacing
+            idx[rest], state = self._requery(x, rest, state, max_distance, certify)
+        return idx, state
+
+    def _requery(self, x: np.ndarray, rows: np.ndarray, state: NearestState | None, max_distance: float,
+                 certify: bool) -> tuple[np.ndarray, NearestState]:
+        """KD-tree query of x[rows]: with ``certify`` for K candidates within twice ``max_distance``
+        (a certificate for later calls), else for the nearest point within ``max_distance`` (none: the
+        rows are queried again next time). Returns their nearest indices and the updated state."""
+        K = self._k_candidates
+        if certify:
+            bound = 2 * max_distance
+            d, j = self._query(x[rows], K, bound)
+            clear = np.where(np.isfinite(d[:, -1]), d[:, -1], bound)
+            second = np.where(np.isfinite(d[:, 1]), d[:, 1], clear) if K > 1 else clear
+            margin2 = np.where(np.isfinite(d[:, 0]), (0.5 * (second - d[:, 0])) ** 2, -1.0)
+        else:
+            d, j = self._query(x[rows], 1, max_distance)
+            j = np.hstack([j, np.full((len(rows), K - 1), len(self.points))])
+            clear, margin2 = np.full(len(rows), -np.inf), np.full(len(rows), -1.0)
+        if state is None:
+            return j[:, 0], NearestState(x.copy(), j, clear, margin2)
+        state = NearestState(*(a.copy() for a in (state.reference, state.candidates, state.clear, state.margin2)))
+        state.reference[rows], state.candidates[rows], state.clear[rows], state.margin2[rows] = x[rows], j, clear, margin2
+        return j[:, 0], state
+
+    @property
+    def _k_candidates(self) -> int:
+        return min(NEAREST_CANDIDATES, len(self.points))
+
+    def _query(self, x: np.ndarray, k: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
+        """KD-tree query: distances and indices (n, k) of the k nearest within ``bound``; on all cores for
+        large queries (scipy starts its threads per call: not worth it for a few points)."""
+        d, j = self._tree.query(x, k=k, distance_upper_bound=bound, workers=-1 if len(x) >= PARALLEL_QUERY else 1)
+        return (d[:, None], j[:, None]) if k == 1 else (d, j)
+
+    def correspondences(self, x, max_distance=np.inf, need="normals", state=None, frame=IDENTITY):
+        _check_need(need)
+        n = len(x)
+        xw = frame.to_world(x)
+        j, new_state = self._nearest_index(xw, state, max_distance * frame.scale)
+        # x_i − y_i in the frame (inf where there is no y_i); np.take: ~3x faster than fancy indexing here
+        f = (xw - np.take(self._padded, j, axis=0)) / frame.scale
+        if np.isfinite(max_distance) and not (inside := np.einsum("ij,ij->i", f, f) <= max_distance**2).all():
+            keep = np.flatnonzero(inside)
+            j, xs, f = j[keep], x[keep], f[keep]
+        else:
+            keep, xs = np.arange(n), x
+        normal = distance = kappa = dirs = None
+        if need != "points":
+            normal = np.take(self.normals, j, axis=0)
+            distance = np.einsum("ij,ij->i", f, normal)
+        if need == "curvatures":
+            K, D = self.curvature_data()
+            kappa, dirs = np.take(K, j, axis=0) * frame.scale, np.take(D, j, axis=0)
+        return Correspondences(keep, xs, xs - f, normal, distance, kappa, dirs, n, new_state, j)
+
+    def nearest_distance(self, x, frame=IDENTITY):
+        return self._tree.query(frame.to_world(x), k=1, workers=-1)[0] / frame.scale
+
+    def normals_at(self, corr, frame=IDENTITY):
+        if corr.normal is not None:
+            return corr.normal
+        return None if self._normals is None else np.take(self._normals, corr.target_index, axis=0)
+
+
+def as_target(target: object) -> Target:
+    """Accept a :class:`Target`, a :class:`~course.registration.surfaces.Surface` or an (m, 3) array of points."""
+    if isinstance(target, Target):
+        return target
+    if isinstance(target, Surface):
+        return SurfaceTarget(target)
+    if isinstance(target, tuple):
+        raise ValueError("target must be a Surface, a PointCloudTarget or an (m, 3) array; for a mesh "
+                         "(vertices, faces) use scans.mesh_sample_target(vertices, faces, n, rng)")
+    return PointCloudTarget(target)
+
+
+def find_correspondences(target: object, x: np.ndarray, max_distance: float = np.inf, need: str = "normals",
+                         state: NearestState | None = None) -> Correspondences:
+    """Closest points of the points x (n, 3) on ``target`` (anything :func:`as_target` accepts) within
+    ``max_distance``: :meth:`Target.correspondences` in world coordinates."""
+    return as_target(target).correspondences(as_points(x, "x"), max_distance, need, state)
