@@ -90,6 +90,23 @@ def fd_ascent(evaluate, theta0, n_iterations, h, step0, rng, method="central", n
     return {key: np.array(value) for key, value in history.items()}
 ''',
     },
+    "the library's perturbations and regression, recursion instead of a loop": {
+        "ascent_answer": '''
+from course.policy_gradient import finite_differences as fdm
+
+
+def fd_ascent(evaluate, theta0, n_iterations, h, step0, rng, method="central", n_perturbations=None):
+    def run(theta, t, thetas, grads):
+        if t == n_iterations:
+            return {"thetas": np.vstack(thetas), "gradients": np.array(grads).reshape(t, len(theta))}
+        D = fdm.perturbations(len(theta), rng, scale=h, n_perturbations=n_perturbations)
+        g = fdm.finite_difference_gradient(evaluate, theta, D, method).gradient
+        new = theta + step0 * g / (1 + t / 10)
+        return run(new, t + 1, thetas + [new], grads + [g])
+    theta0 = np.asarray(theta0, dtype=float)
+    return run(theta0, 0, [theta0], [])
+''',
+    },
 }
 
 WRONG = {

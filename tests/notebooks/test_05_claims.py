@@ -118,7 +118,7 @@ def test_measured_best_step_is_where_predicted(c, method):
 def test_finite_difference_rates(c, method, rate):
     assert c[f"slope_asymptotic_{method}"] == pytest.approx(rate, abs=0.01)      # the derivation's exponent
     assert c[f"slope_measured_{method}"] == pytest.approx(c[f"slope_exact_{method}"], abs=0.05)   # measured = exact
-    assert c[f"slope_measured_{method}"] == pytest.approx(rate, abs=0.06)
+    assert c[f"slope_measured_{method}"] == pytest.approx(rate, abs=0.05)                 # issue 9: within 0.05
     assert rate - 0.07 < c[f"slope_exact_{method}"] < rate                        # steeper before the asymptotics (C/N)
     assert 1e3 < c[f"onset_{method}"] < 1e8
     # a fixed step: flatter than the tuned one, towards its bias floor
@@ -161,3 +161,47 @@ def test_robbins_monro_steps_beat_a_constant_step(c):
     assert c["late_gap_rm"] < c["late_gap_constant_005"] / 1.5                  # the noise floor of α = 0.05
     assert c["late_gap_rm"] < c["late_gap_constant_001"]                        # and the slow start of α = 0.01
     assert 0 < c["late_gap_rm"] < 0.1
+
+
+def test_every_lecture_claim_is_tested(c):
+    per_method = {f"{name}_{m}" for m in ("forward", "central") for name in (
+        "bias_slope", "bias_ratio", "h_pred", "h_exact", "h_meas", "slope_measured", "slope_exact",
+        "slope_asymptotic", "slope_fixed", "fixed_floor", "onset")}
+    tested = per_method | {
+        "J0", "J_star", "mc_z", "extra_reward", "s0_over_J", "sigma_batch", "loop_vs_library",
+        "antithetic_forward_is_central", "gauss_I4_over_I16", "orth_spread", "gauss_I16_over_orth",
+        "slope_measured_reinforce", "slope_measured_gpomdp", "lr_central_crossover", "lr_over_central_at_3600",
+        "cond_ratio_theta0", "cond_ratio_theta_star", "cond_approx_theta0", "cond_approx_theta_star",
+        "best_original", "best_rescaled", "best_rescaled_per_parameter", "per_parameter_curve_ratio",
+        "ascent_loop_vs_train", "late_gap_constant_005", "late_gap_constant_001", "late_gap_rm"}
+    assert set(c) == tested
+
+
+def test_per_parameter_steps_restore_the_best_error(c):
+    # the same estimator as in the original parameters, on fresh roll-outs (30 estimates per h): a band
+    assert 0.7 < c["best_rescaled_per_parameter"] / c["best_original"] < 1.4
+
+
+# --- the exercise's "See it work" (solution notebook) ---------------------------------------------------
+@pytest.fixture(scope="module")
+def solution(executed):
+    return claims_of(executed(SOLUTION).notebook)
+
+
+def test_solution_best_step_is_the_derived_one(solution):
+    """Forward differences, design hI on J = -½θᵀAθ + bᵀθ, A = [[4, 1], [1, 2]], noise σ = 0.01 on each
+    of the K + 1 = 3 evaluations: MSE(h) = (h²/4)(A₁₁² + A₂₂²) + 2Kσ²/h² (exact for a quadratic), so
+    h* = (8Kσ²/(A₁₁² + A₂₂²))^{1/4} and MSE(2h*)/MSE(h*) = (4 + 1/4)/2."""
+    h_star = (8 * 2 * 0.01**2 / (4.0**2 + 2.0**2)) ** 0.25
+    assert solution["see_h_measured"] == pytest.approx(h_star, rel=0.1)
+    assert solution["see_ratio_measured"] == pytest.approx(np.sqrt(4.25 / 2), rel=0.1)
+
+
+@pytest.mark.parametrize("method", ["central", "forward"])
+def test_solution_ascent_reaches_the_optimum(solution, task, method):
+    start = (lqr.optimal_return(task) - lqr.expected_return(task, THETA0)) / abs(lqr.optimal_return(task))
+    assert 0 < solution[f"see_final_gap_{method}"] < min(0.1, start / 3)
+
+
+def test_every_solution_claim_is_tested(solution):
+    assert set(solution) == {"see_h_measured", "see_ratio_measured", "see_final_gap_central", "see_final_gap_forward"}
