@@ -125,9 +125,19 @@ def _build_view(setup: dict) -> None:
         if os.path.isdir(target):
             recursive = iso.MS_REC if target == "/tmp" else 0  # /tmp brings the carried folders along
             iso.mount(source, target, None, iso.MS_BIND | recursive | iso.MS_NOSUID | iso.MS_NODEV)
+    skeleton = set()
     for here, path in carried:
+        top = next(t for t in binds if _within(path, t))
+        first = os.path.join(top, Path(path).relative_to(top).parts[0])
+        if first != path and not os.path.exists(first):
+            skeleton.add(first)
         os.makedirs(path, exist_ok=True)
         iso.mount(os.path.join("/tmp", here), path, None, iso.MS_MOVE)  # (an empty folder stays behind)
+    # The folders made on the way to a carried path (/tmp/ci for /tmp/ci/.venv) belong to the grader's
+    # uid, which is the kernel's in user-namespace mode: each becomes a mount of its own, so that
+    # _read_only_everywhere makes it read-only like everything outside the scratch.
+    for first in sorted(skeleton):
+        iso.mount(first, first, None, iso.MS_BIND | iso.MS_REC)
     for path in setup["hide"]:
         if os.path.isdir(path) and not os.path.islink(path):
             iso.mount("tmpfs", path, "tmpfs", iso.MS_NOSUID | iso.MS_NODEV | iso.MS_NOEXEC, "size=4k,mode=000")
