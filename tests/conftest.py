@@ -46,3 +46,26 @@ def executed():
         return cache[path]
 
     return run
+
+
+def _group(item) -> str | None:
+    """Which tests must run in one pytest-xdist worker (scripts/test runs the suite with
+    ``--dist loadgroup`` on every core): per number NN, the execution of notebook NN and the tests of
+    its claims (they share one execution, through the ``executed`` fixture); and the grader's suite,
+    one test at a time as it was written and measured (its attacks scan the machine's shared folders
+    and processes for what a sandbox leaked, against deadlines). The browser tests need no group:
+    each worker that gets one starts its own JupyterLab and chromium."""
+    parts = Path(str(item.path)).relative_to(ROOT).parts
+    if parts[:2] == ("tests", "grading"):
+        return "grading"
+    if parts[:2] == ("tests", "notebooks") and parts[2][:5] == "test_" and parts[2][5:7].isdigit():
+        return f"notebook-{parts[2][5:7]}"
+    if parts[-1] == "test_notebooks.py" and item.originalname == "test_executes_in_a_fresh_kernel":
+        return f"notebook-{item.callspec.params['path'].stem[:2]}"
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if (group := _group(item)) is not None:
+            item.add_marker(pytest.mark.xdist_group(group))

@@ -24,15 +24,20 @@ class LocalOutcome:
         return self.checks > 0 and not self.failures
 
 
-def run_locally(source, answers: dict[str, str] | None = None, *, visible_only: bool = False) -> dict[str, LocalOutcome]:
+def run_locally(source, answers: dict[str, str] | None = None, *, visible_only: bool = False,
+                demonstrations: bool = True) -> dict[str, LocalOutcome]:
     """Execute ``source``'s cells in one namespace, answer cells replaced by ``answers[grade_id]``,
-    then run each grade cell's checks against it. Lines starting with ``%`` (magics) are skipped."""
+    then run each grade cell's checks against it. Lines starting with ``%`` (magics) are skipped.
+    ``demonstrations=False`` leaves out the code cells after the last grade cell (an exercise's
+    "See it work" part, which grades nothing): for trying many answers on the checks quickly."""
     answers = answers or {}
     namespace: dict = {"__name__": "__course_local__"}
     suites = []
-    for cell in source["cells"]:
-        if cell["cell_type"] != "code":
-            continue
+    cells = [c for c in source["cells"] if c["cell_type"] == "code"]
+    if not demonstrations:
+        graded = [i for i, c in enumerate(cells) if fmt.is_autograded(c)]
+        cells = cells[:graded[-1] + 1] if graded else cells
+    for cell in cells:
         meta = fmt.nbgrader_metadata(cell) or {}
         code = answers.get(meta.get("grade_id"), cell["source"])
         code = "\n".join(line for line in code.split("\n") if not line.lstrip().startswith("%"))

@@ -313,9 +313,10 @@ class Ellipsoid(Surface):
     hyperellipsoid"): reflect p into the first octant, then the foot point is
     ``x_i = a_i² y_i / (t + a_i²)`` where t is the unique root with t > −a_min² of
     ``G(t) = Σ (a_i y_i / (t + a_i²))² − 1``, found by a safeguarded Newton iteration
-    (:func:`_eberly_root`). A coordinate that is exactly zero is replaced by 1e-300, which also covers
-    Eberly's special case (a point inside, on a symmetry plane, past the centre of curvature: its foot
-    point leaves the plane).
+    (:func:`_eberly_root`). A coordinate that is exactly zero is replaced by 1e-150 (whose square is
+    still a normal float), which also covers Eberly's special case (a point inside, on a symmetry
+    plane, past the centre of curvature: its foot point leaves the plane) and the centre of a sphere
+    (every surface point is closest: one of them).
     """
 
     def __init__(self, axes=(1.0, 0.7, 0.45), center=(0.0, 0.0, 0.0)):
@@ -327,7 +328,7 @@ class Ellipsoid(Surface):
     def _foot_local(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         e = self.axes
         sign = np.where(p < 0, -1.0, 1.0)
-        tiny = 1e-300
+        tiny = 1e-150
         y = np.maximum(np.abs(p), tiny)
         k = int(np.argmin(e))
         e2 = e**2
@@ -337,7 +338,7 @@ class Ellipsoid(Surface):
         hi = np.maximum(np.linalg.norm(ey, axis=1), lo)  # G(hi) ≤ 0
         u = _eberly_root(ey, shift, lo, hi)
         x = e2 * y / (u[:, None] + shift)
-        x = np.where((p == 0) & (x < 1e-150), 0.0, x)  # undo the tiny stand-in for exact zeros
+        x = np.where((p == 0) & (x < 1e-100), 0.0, x)  # undo the tiny stand-in for exact zeros
         return sign * x, u - e2[k]
 
     def closest_point(self, x: np.ndarray) -> FootPoint:

@@ -2,7 +2,8 @@
 
 For exercise NN the module ``mutants_NN.py`` beside this file lists other correct answers
 (``CORRECT``: all questions must pass) and plausible wrong ones (``WRONG``: the question each one
-targets must fail, the others must pass). The checks run in-process (:mod:`course.grading.local`);
+targets must fail, the others must pass). The checks run in-process (:mod:`course.grading.local`),
+without the "See it work" cells after the last question (the solution's own run keeps them);
 that the grader runs the same checks in a sandbox is tested in tests/grading.
 """
 
@@ -47,7 +48,7 @@ def test_mutant(number, kind, label):
     source = nbformat.read(SOURCES[number], as_version=4)
     entry = getattr(_mutants(number), kind)[label]
     target, answers = (None, entry) if kind == "CORRECT" else entry
-    outcomes = run_locally(source, answers)
+    outcomes = run_locally(source, answers, demonstrations=False)  # "See it work" grades nothing
     for grade_id, outcome in outcomes.items():
         if grade_id == target:
             assert not outcome.passed, f"{label!r} passes {grade_id}; the checks must reject it"
@@ -59,3 +60,14 @@ def test_mutant(number, kind, label):
 def test_the_solution_passes_in_process(number):
     outcomes = run_locally(nbformat.read(SOURCES[number], as_version=4))
     assert all(o.passed for o in outcomes.values()), {k: o.failures for k, o in outcomes.items()}
+
+
+def test_the_demonstrations_after_the_last_question_can_be_left_out():
+    cells = [nbformat.v4.new_code_cell("x = 1"),
+             nbformat.v4.new_code_cell("def test_x(student):\n    assert student.value(\"x\") == 1\n",
+                                       metadata={"nbgrader": {"grade": True, "grade_id": "x_tests", "points": 1,
+                                                              "locked": True, "solution": False}}),
+             nbformat.v4.new_code_cell("x = 2  # See it work: rebinding x would fail the check")]
+    source = nbformat.v4.new_notebook(cells=cells)
+    assert not run_locally(source)["x_tests"].passed                       # every cell runs before the checks
+    assert run_locally(source, demonstrations=False)["x_tests"].passed     # the last cell is left out

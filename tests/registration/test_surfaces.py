@@ -141,3 +141,23 @@ def test_ellipsoid_foot_point_is_the_closest_point_on_symmetry_planes(q):
     assert abs(np.sum(fp.point[0] ** 2 / E.axes ** 2) - 1) < 1e-12
     assert abs(abs(fp.distance[0]) - brute) < 2e-5
     assert abs(np.linalg.norm(fp.point[0] - q) - brute) < 2e-5
+
+
+@pytest.mark.parametrize("axes, q, distance", [
+    ((0.8, 0.8, 0.8), (0.0, 0.0, 0.0), 0.8),    # the centre of a sphere: every surface point is closest
+    ((1.0, 1.0, 2.0), (0.0, 0.0, 0.0), 1.0),    # the centre of a prolate spheroid: its equator
+    ((1.0, 1.0, 2.0), (0.0, 0.0, 0.5), None),   # on its axis, inside: a circle of closest points
+    ((2.0, 2.0, 1.0), (0.0, 0.0, 0.0), 1.0),    # an oblate spheroid's centre: its two poles
+])
+def test_ellipsoid_foot_point_where_closest_points_tie(axes, q, distance):
+    """Where many surface points are equally close the foot point is one of them: on the surface, at
+    the least distance (closed form, or the minimum over a dense sampling of the surface)."""
+    E = Ellipsoid(axes)
+    fp = E.closest_point(np.array([q]))
+    assert abs(np.sum(fp.point[0] ** 2 / E.axes ** 2) - 1) < 1e-12
+    if distance is None:
+        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 801), np.linspace(0, np.pi, 2001))
+        X = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), 2.0 * np.cos(v)], -1).reshape(-1, 3)
+        distance = np.min(np.linalg.norm(X - np.asarray(q), axis=1))
+    assert np.linalg.norm(fp.point[0] - q) == pytest.approx(distance, abs=2e-5)
+    assert abs(fp.distance[0]) == pytest.approx(distance, abs=2e-5)
