@@ -85,10 +85,11 @@ def test_an_exercise_filled_in_through_the_browser_passes_its_self_check(jlab):
     follows the exercise when it is rewritten): every visible check cell reports all its checks passed."""
     exercise = nbformat.read(ROOT / "exercises" / EXERCISE, as_version=4)
     answers = _solutions_by_id(ROOT / "solutions" / EXERCISE)
+    # code cells only: a written answer (a manually graded markdown cell) is neither typed nor checked here
     answer_cells = [(i, c.metadata["nbgrader"]["grade_id"]) for i, c in enumerate(exercise.cells)
-                    if c.metadata.get("nbgrader", {}).get("solution")]
+                    if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")]
     checks = {i: len(re.findall(r"^def test_", c.source, re.M)) for i, c in enumerate(exercise.cells)
-              if c.metadata.get("nbgrader", {}).get("grade")}
+              if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("grade")}
     assert answer_cells and checks and all(gid in answers for _, gid in answer_cells)
 
     jlab.open(f"exercises/{EXERCISE}")

@@ -1,6 +1,8 @@
-"""Every number notebook 01 quotes, against independent truth: central differences (gradient, foot-point
-Jacobian, Hessian), the orders Proposition 1 predicts, the closed-form near/far crossover d = r on a
-sphere, and a brute-force closest point. The last test checks that no recorded claim goes untested."""
+"""Every number notebook 01 and its exercise solution quote, against independent truth: central differences
+(gradient, foot-point Jacobian, Hessian), the orders Proposition 1 predicts (3 in general, 4 along a tangent
+where the surface is symmetric under the half-turn about the normal line), the closed-form near/far crossovers
+(d = r on a sphere, d = sqrt(r1 r2) at a convex point), the package's approximants and a brute-force closest
+point. The last test of each notebook checks that no recorded claim goes untested."""
 
 from __future__ import annotations
 
@@ -10,11 +12,17 @@ import pytest
 from course.claims import claims_of
 
 LECTURE = "notebooks/01_squared_distance.ipynb"
+SOLUTION = "solutions/01_squared_distance.ipynb"
 
 
 @pytest.fixture(scope="module")
 def lecture(executed):
     return claims_of(executed(LECTURE).notebook)
+
+
+@pytest.fixture(scope="module")
+def solution(executed):
+    return claims_of(executed(SOLUTION).notebook)
 
 
 def test_gradient_is_twice_the_offset_from_the_foot_point(lecture):
@@ -67,3 +75,37 @@ def test_every_lecture_claim_is_tested(lecture):
         "hessian_cross_terms", "slopes_height_field_random", "slopes_height_field_principal",
         "slopes_sphere", "near_far_crossover", "taylor_best_everywhere", "past_centre_distance_ratio",
     }
+
+
+# -- the exercise's solution: "See it work" -----------------------------------------------------------------
+SYMMETRIC = {"sphere_tangent", "cylinder_tangent", "ellipsoid_vertex"}  # half-turn about the normal line: even in h
+
+
+def test_solution_orders_are_four_where_the_half_turn_symmetry_holds_and_three_elsewhere(solution):
+    orders = solution["measured_orders"]
+    assert set(orders) == SYMMETRIC | {"sphere_oblique", "ellipsoid_general"}
+    for name, slope in orders.items():
+        assert abs(slope - (4 if name in SYMMETRIC else 3)) < 0.1, (name, slope)
+    low, high = solution["limit_orders"]
+    assert 1.95 < low <= high < 2.05                       # F_0 and F_inf: wrong quadratic terms, order 2
+
+
+def test_solution_predictions_are_the_measured_orders(solution):
+    assert solution["predicted_orders"] == {k: round(v) for k, v in solution["measured_orders"].items()}
+
+
+def test_solution_approximants_are_the_packages(solution):
+    # values of size 1e-2 to 1e-1 computed two ways: round-off
+    assert solution["library_gap"] < 1e-12
+
+
+def test_solution_crossover_is_at_the_geometric_mean_of_the_radii(solution):
+    # closed form: F_0's mean error (a1 + a2)/2 equals F_inf's (2 - a1 - a2)/2 where d^2 = r1 r2; the
+    # vertex of the ellipsoid (1, 0.7, 0.45) has r1 = 1/0.45, r2 = 0.49/0.45; displacements of 1e-3 leave O(1e-3)
+    check = solution["crossover_check"]
+    assert check["distance"] == pytest.approx(np.sqrt((1 / 0.45) * (0.49 / 0.45)), rel=1e-12)
+    assert abs(check["ratio"] - 1) < 1e-3
+
+
+def test_every_solution_claim_is_tested(solution):
+    assert set(solution) == {"measured_orders", "limit_orders", "library_gap", "predicted_orders", "crossover_check"}
