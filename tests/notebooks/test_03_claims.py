@@ -1,9 +1,9 @@
-"""Every number notebook 03 (ICP revisited) quotes, against independent truth: scipy's
+"""Every number notebook 03 (ICP revisited) and its exercise solution quote, against independent truth: scipy's
 ``Rotation.align_vectors`` for the closed-form motion, the determinant for the reflection fix, the
 order 2 of the linearisation error, the library's iterates for the loop, and the rate
 1 − λ_min(M⁻¹H) computed here from M and H built from their definitions (not with the library's
-helpers) for the measured rates (within 10 % in speed, 1 − ρ). The last test checks that no recorded
-claim goes untested."""
+helpers) for the measured rates (within 10 % in speed, 1 − ρ), and for the solution's tube the closed
+form 1 − L²/(2L² + 12r²). The last test of each notebook checks that no recorded claim goes untested."""
 
 from __future__ import annotations
 
@@ -12,16 +12,22 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from course.claims import claims_of
-from course.registration import Ellipsoid
+from course.registration import Cylinder, Ellipsoid
 from course.registration.problems import misaligned
 
 LECTURE = "notebooks/03_icp.ipynb"
+SOLUTION = "solutions/03_icp.ipynb"
 SLOW = 0.985          # "ICP is slow": a rate above this (more than 150 iterations per decade)
 
 
 @pytest.fixture(scope="module")
 def lecture(executed):
     return claims_of(executed(LECTURE).notebook)
+
+
+@pytest.fixture(scope="module")
+def solution(executed):
+    return claims_of(executed(SOLUTION).notebook)
 
 
 def _speed_ratio(measured, predicted):
@@ -42,6 +48,11 @@ def _eigenvalues_of_MinvH(c, problem):
     assert np.allclose(np.sum((x / axes) ** 2, axis=1), 1.0)          # the samples lie on the ellipsoid
     n = x / axes**2
     n /= np.linalg.norm(n, axis=1, keepdims=True)
+    return _pencil(x, n)
+
+
+def _pencil(x, n):
+    """The sorted eigenvalues of M⁻¹H at the points x with unit normals n."""
     M = np.zeros((6, 6))
     for xi in x:
         A = np.hstack([np.eye(3), -_skew(xi)])
@@ -164,3 +175,53 @@ def test_every_lecture_claim_is_tested(lecture):
         "plane_scan_error_deg", "far_icp_ratio", "far_plane_ratio", "far_icp_improved", "far_plane_improved",
     }
     assert set(lecture) == tested
+
+
+# -- the exercise's solution: "See it work" ----------------------------------------------------------
+# the problems of its cell predict_setup
+SOLUTION_ELLIPSOID = dict(n=150, angle_deg=3.0, shift=0.02, seed=0)       # the ellipsoid (1, 0.7, 0.45)
+SOLUTION_TUBE = dict(radius=0.5, length=1.0, problem=dict(n=200, angle_deg=5.0, shift=0.05, seed=1))
+
+
+def _tube_rate():
+    """1 − the smallest non-zero λ(M⁻¹H) of the tube's samples, normals (x₁, x₂, 0)/r from the geometry."""
+    r, L = SOLUTION_TUBE["radius"], SOLUTION_TUBE["length"]
+    x = misaligned(Cylinder(r, length=L), **SOLUTION_TUBE["problem"]).points
+    assert np.allclose(np.hypot(x[:, 0], x[:, 1]), r) and np.all(np.abs(x[:, 2]) <= L / 2)   # on the tube
+    n = x * [1.0, 1.0, 0.0] / r
+    lam = _pencil(x, n)
+    assert np.all(np.abs(lam[:2]) < 1e-10)                  # the two sliding motions
+    return 1.0 - lam[2]
+
+
+def test_the_solution_converges_on_the_ellipsoid_at_the_predicted_rate(solution):
+    run = solution["ellipsoid_run"]
+    rho = _predicted_rate(0.45, SOLUTION_ELLIPSOID)
+    assert run["predicted"] == pytest.approx(rho, abs=1e-9)
+    assert _speed_ratio(run["measured"], rho) < 0.10                    # review item 2: the predicted rate, measured
+    assert run["error_over_step"] == pytest.approx(rho / (1 - rho), rel=0.10)   # e_(k+1) / step = ρ / (1 − ρ)
+    assert run["vs_register"] < 1e-10                                   # the same iterates as the library's ICP
+
+
+def test_on_the_tube_the_distance_converges_and_the_pose_levels_off(solution):
+    run = solution["tube_run"]
+    rho = _tube_rate()
+    r, L = SOLUTION_TUBE["radius"], SOLUTION_TUBE["length"]
+    assert run["predicted"] == pytest.approx(rho, abs=1e-9)
+    assert _speed_ratio(run["measured"], rho) < 0.10
+    assert run["closed_form"] == pytest.approx(1 - L**2 / (2 * L**2 + 12 * r**2), abs=1e-12)
+    assert _speed_ratio(run["closed_form"], rho) < 0.05                 # 200 samples are close to the continuum
+    start, end = run["distance"]
+    assert end < 1e-4 * start
+    first, middle, last = run["pose_error"]
+    assert abs(last - middle) <= 1e-3 * last and last > 0.1 * first     # levelled off, far from zero
+
+
+def test_the_solution_predicts_the_rates(solution):
+    predicted = solution["your_predictions"]
+    assert predicted["ellipsoid"] == pytest.approx(_predicted_rate(0.45, SOLUTION_ELLIPSOID), abs=1e-9)
+    assert predicted["tube"] == pytest.approx(_tube_rate(), abs=1e-9)
+
+
+def test_every_solution_claim_is_tested(solution):
+    assert set(solution) == {"ellipsoid_run", "tube_run", "your_predictions"}
