@@ -9,6 +9,26 @@ det S. The loop mutants are those of issue 8 and the brief: correspondences not 
 the wrong order, a non-rigid (least-squares affine) update, no reflection fix, centroids not subtracted, and
 two stopping tests on the wrong quantity."""
 
+# Horn (1987): R from the top eigenvector of the symmetric 4x4 matrix N built from S (indented to fit)
+_HORN = """\
+Sxx, Sxy, Sxz = S[0]; Syx, Syy, Syz = S[1]; Szx, Szy, Szz = S[2]
+N = np.array([
+    [Sxx + Syy + Szz, Syz - Szy, Szx - Sxz, Sxy - Syx],
+    [Syz - Szy, Sxx - Syy - Szz, Sxy + Syx, Szx + Sxz],
+    [Szx - Sxz, Sxy + Syx, -Sxx + Syy - Szz, Syz + Szy],
+    [Sxy - Syx, Szx + Sxz, Syz + Szy, -Sxx - Syy + Szz]])
+q0, qx, qy, qz = np.linalg.eigh(N)[1][:, -1]
+R = np.array([
+    [q0*q0 + qx*qx - qy*qy - qz*qz, 2*(qx*qy - q0*qz), 2*(qx*qz + q0*qy)],
+    [2*(qy*qx + q0*qz), q0*q0 - qx*qx + qy*qy - qz*qz, 2*(qy*qz - q0*qx)],
+    [2*(qz*qx - q0*qy), 2*(qz*qy + q0*qx), q0*q0 - qx*qx - qy*qy + qz*qz]])
+"""
+
+
+def _horn(indent: str) -> str:
+    return "".join(indent + line for line in _HORN.splitlines(keepends=True))
+
+
 _MOVED_POINTS_HORN = '''
 def icp(source, target, max_iterations=100, tolerance=1e-9):
     x = np.array(source, dtype=float)
@@ -23,18 +43,7 @@ def icp(source, target, max_iterations=100, tolerance=1e-9):
         y = closest(x)
         cx, cy = x.mean(axis=0), y.mean(axis=0)
         S = (x - cx).T @ (y - cy)
-        Sxx, Sxy, Sxz = S[0]; Syx, Syy, Syz = S[1]; Szx, Szy, Szz = S[2]
-        N = np.array([
-            [Sxx + Syy + Szz, Syz - Szy, Szx - Sxz, Sxy - Syx],
-            [Syz - Szy, Sxx - Syy - Szz, Sxy + Syx, Szx + Sxz],
-            [Szx - Sxz, Sxy + Syx, -Sxx + Syy - Szz, Syz + Szy],
-            [Sxy - Syx, Szx + Sxz, Syz + Szy, -Sxx - Syy + Szz]])
-        q0, qx, qy, qz = np.linalg.eigh(N)[1][:, -1]
-        R = np.array([
-            [q0*q0 + qx*qx - qy*qy - qz*qz, 2*(qx*qy - q0*qz), 2*(qx*qz + q0*qy)],
-            [2*(qy*qx + q0*qz), q0*q0 - qx*qx + qy*qy - qz*qz, 2*(qy*qz - q0*qx)],
-            [2*(qz*qx - q0*qy), 2*(qz*qy + q0*qx), q0*q0 - qx*qx - qy*qy + qz*qz]])
-        t = cy - R @ cx
+{horn}        t = cy - R @ cx
         moved = x @ R.T + t
         R_total, t_total = R @ R_total, R @ t_total + t
         poses.append(make_transform(R_total, t_total))
@@ -43,7 +52,7 @@ def icp(source, target, max_iterations=100, tolerance=1e-9):
         if small:
             break
     return {"poses": np.stack(poses)}
-'''
+'''.replace("{horn}", _horn(" " * 8))
 
 _WHOLE_POSE_BRUTE_FORCE = '''
 def icp(source, target, max_iterations=100, tolerance=1e-9):
@@ -111,20 +120,8 @@ CORRECT = {
 def best_rigid_motion(x, y):
     cx, cy = x.mean(axis=0), y.mean(axis=0)
     S = (x - cx).T @ (y - cy)
-    Sxx, Sxy, Sxz = S[0]; Syx, Syy, Syz = S[1]; Szx, Szy, Szz = S[2]
-    N = np.array([
-        [Sxx + Syy + Szz, Syz - Szy, Szx - Sxz, Sxy - Syx],
-        [Syz - Szy, Sxx - Syy - Szz, Sxy + Syx, Szx + Sxz],
-        [Szx - Sxz, Sxy + Syx, -Sxx + Syy - Szz, Syz + Szy],
-        [Sxy - Syx, Szx + Sxz, Syz + Szy, -Sxx - Syy + Szz]])
-    w, v = np.linalg.eigh(N)
-    q0, qx, qy, qz = v[:, -1]
-    R = np.array([
-        [q0*q0 + qx*qx - qy*qy - qz*qz, 2*(qx*qy - q0*qz), 2*(qx*qz + q0*qy)],
-        [2*(qy*qx + q0*qz), q0*q0 - qx*qx + qy*qy - qz*qz, 2*(qy*qz - q0*qx)],
-        [2*(qz*qx - q0*qy), 2*(qz*qy + q0*qx), q0*q0 - qx*qx - qy*qy + qz*qz]])
-    return R, cy - R @ cx
-''',
+{horn}    return R, cy - R @ cx
+'''.replace("{horn}", _horn(" " * 4)),
         "icp_answer": _MOVED_POINTS_HORN,
         "tube_answer": '''
 def tube_rate(radius, length):
