@@ -4,8 +4,8 @@ A grade cell (nbgrader metadata ``grade: true``, ``points``) holds pytest checks
 
     from course.grading import run_tests, assert_close, check
 
-    def test_plane_limit(student):
-        assert_close(student.fd_coefficients(0.0, 1.0, 2.0), [0.0, 0.0, 1.0])
+    def test_a_sphere_s_crossover_is_its_radius(student):
+        assert_close(student.crossover_distance(0.5, 0.5), 0.5)
 
     @check(timeout=60)
     def test_on_a_hidden_problem(student): ...
