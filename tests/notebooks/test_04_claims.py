@@ -5,8 +5,10 @@ loop written out), rates predicted in the notebook from the matrices at the opti
 (standard library only), ICP's rate recomputed from M and H built here, and identities between the
 paired counts. The last test checks that no recorded claim goes untested.
 
-Exercise 04 (solutions/04_quadratic_registration.ipynb) records no claims; its "See it work" is graded
-by tests/exercises and tests/grading."""
+The solution of exercise 04 (solutions/04_quadratic_registration.ipynb): its "See it work" updates the
+pose through exp (a rigid motion) and reaches round-off (< 1e-12, review item 1), its loop gives the
+library's iterates, Gauss–Newton's measured rate at non-zero residual is the one predicted from
+I − B⁻¹H* (H* recomputed here by finite differences of the true objective), and Newton is quadratic."""
 
 from __future__ import annotations
 
@@ -20,11 +22,17 @@ from scipy.linalg import eigh
 from course.claims import claims_of
 
 LECTURE = "notebooks/04_quadratic_registration.ipynb"
+SOLUTION = "solutions/04_quadratic_registration.ipynb"
 
 
 @pytest.fixture(scope="module")
 def lecture(executed):
     return claims_of(executed(LECTURE).notebook)
+
+
+@pytest.fixture(scope="module")
+def solution(executed):
+    return claims_of(executed(SOLUTION).notebook)
 
 
 def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -175,3 +183,50 @@ def test_every_lecture_claim_is_tested(lecture):
         "basin_icp_iterations", "cylinder_residual",
     }
     assert set(lecture) == tested
+
+
+# -- the solution of exercise 04 ---------------------------------------------------------------------
+def test_the_solution_reaches_round_off_through_exp(solution):
+    run = solution["zero_residual_run"]
+    assert run["final_error"] < 1e-12                              # review item 1: to round-off, not ~1e-4
+    assert run["order"] >= 1.8 and run["iterations"] <= 8          # quadratic
+    assert solution["loop_vs_library"] < 1e-12                     # the same iterates as register("gauss-newton")
+
+
+def _offset_rate_by_finite_differences():
+    """max |λ(I − B⁻¹H*)| at the optimum of the exercise's offset problem, H* = ½∇²F(0) by central
+    differences of the true objective F(C) = Σ d²(exp(C) x_i), B = Σ h hᵀ written out."""
+    from course.registration import Ellipsoid, register
+    from course.registration.motion import transform_points
+    from course.registration.problems import central_hessian, misaligned, twist_objective
+
+    E = Ellipsoid((1.0, 0.7, 0.45))
+    y = E.sample(120, np.random.default_rng(0))
+    prob = misaligned(points=y + 0.05 * E.closest_point(y).normal, angle_deg=5.0, shift=0.05, seed=1)
+    T = register(prob.source, E, "newton", init=prob.transformation, max_iterations=10, tolerance=0.0).transformation
+    x = transform_points(T, prob.source)
+    n = E.closest_point(x).normal
+    h = np.hstack([n, np.cross(x, n)])
+    H_star = central_hessian(twist_objective(E, x), np.zeros(6), h=1e-3) / 2
+    return float(np.abs(np.linalg.eigvals(np.eye(6) - np.linalg.solve(h.T @ h, H_star))).max())
+
+
+def test_the_solution_measures_the_rate_it_predicts(solution):
+    g = solution["gn_rate"]
+    assert g["theory"] == pytest.approx(_offset_rate_by_finite_differences(), rel=1e-3)
+    assert 0 < g["theory"] < 1
+    assert abs(g["measured"] / g["theory"] - 1) < 0.1              # measured within 10 % of predicted
+    assert g["iterations_theory"] == pytest.approx(math.log(1e-6) / math.log(g["theory"]), rel=1e-12)
+    assert abs(g["iterations"] / g["iterations_theory"] - 1) < 0.1
+    predicted = solution["predicted"]                                # the solution's answer to Q4 is the theory
+    assert predicted["rate"] == pytest.approx(g["theory"], rel=1e-9)
+    assert predicted["iterations"] == math.ceil(g["iterations_theory"])
+
+
+def test_the_solution_newton_is_quadratic_at_non_zero_residual(solution):
+    newton = solution["newton_order"]
+    assert newton["order"] >= 1.8 and newton["final_error"] < 1e-12 and newton["iterations"] <= 8
+
+
+def test_every_solution_claim_is_tested(solution):
+    assert set(solution) == {"zero_residual_run", "loop_vs_library", "gn_rate", "newton_order", "predicted"}
