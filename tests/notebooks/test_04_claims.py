@@ -140,14 +140,26 @@ def test_basin_paired_counts_and_ordering_are_consistent(lecture):
     # |A| − |B| = |A \ B| − |B \ A| on the same starts
     assert np.array_equal(np.array(paired["SDM only"]) - paired["Gauss-Newton only"], sdm - gn)
     assert np.array_equal(np.array(paired["combination only"]) - paired["Gauss-Newton, not the combination"], combo - gn)
+    newton_type = {m: c for m, c in counts.items() if m != "ICP"}         # "fewest" is among the methods ending in GN/SDM steps
     for a, (best, worst) in enumerate(zip(lecture["basin_most"], lecture["basin_fewest"])):
         assert counts[best][a] == max(c[a] for c in counts.values())
-        assert counts[worst][a] == min(c[a] for c in counts.values())
+        assert counts[worst][a] == min(c[a] for c in newton_type.values())
     # what the prose reads off them: the combination converges from the most starts, Gauss–Newton alone from the
     # fewest, and SDM brings home more starts that Gauss–Newton loses than the other way round
     assert set(lecture["basin_most"]) == {"ICP ×6, then Gauss-Newton"}
     assert set(lecture["basin_fewest"]) == {"Gauss-Newton"}
     assert all(s > g for s, g in zip(paired["SDM only"], paired["Gauss-Newton only"]))
+
+
+def test_icp_alone_in_the_basin_study(lecture):
+    """ICP alone (issue 8, item 3): within the combination's budget it converges from no start, as its predicted
+    cost says, although it lowers the error from most starts (and the median start stays far off)."""
+    icp, n, angles = lecture["basin_icp_alone"], lecture["basin_starts"], lecture["basin_angles"]
+    assert lecture["basin_converged"]["ICP"] == [0] * len(angles)
+    assert lecture["basin_icp_iterations"] > 10 * icp["budget"]          # predicted: far beyond its budget
+    assert len(icp["decreased"]) == len(icp["median_deg"]) == len(angles)
+    assert all(n / 2 < k <= n for k in icp["decreased"]), icp          # "lowers the error from most starts"
+    assert all(1.0 < m < a for m, a in zip(icp["median_deg"], angles)), icp   # "slowly: the median start is still far off"
 
 
 def test_icp_rate_on_the_patch_recomputed(lecture):
@@ -179,7 +191,7 @@ def test_every_lecture_claim_is_tested(lecture):
         "hessian_error_newton", "share_alpha_clamped", "loop_vs_library", "icp_vs_f_inf", "zero_icp_rate_predicted",
         "zero_icp_rate_measured", "zero_orders", "offsets", "gn_rate_predicted", "gn_rate_measured", "sdm_rate_predicted",
         "sdm_rate_measured", "gn_order_nonzero", "newton_order_nonzero", "update_rates", "model_order", "basin_starts",
-        "basin_angles", "basin_converged", "basin_wilson", "basin_paired", "basin_most", "basin_fewest", "basin_icp_rate",
+        "basin_angles", "basin_converged", "basin_wilson", "basin_icp_alone", "basin_paired", "basin_most", "basin_fewest", "basin_icp_rate",
         "basin_icp_iterations", "cylinder_residual",
     }
     assert set(lecture) == tested
