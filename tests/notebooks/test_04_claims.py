@@ -191,8 +191,8 @@ def test_every_lecture_claim_is_tested(lecture):
         "hessian_error_newton", "share_alpha_clamped", "loop_vs_library", "icp_vs_f_inf", "zero_icp_rate_predicted",
         "zero_icp_rate_measured", "zero_orders", "offsets", "gn_rate_predicted", "gn_rate_measured", "sdm_rate_predicted",
         "sdm_rate_measured", "gn_order_nonzero", "newton_order_nonzero", "update_rates", "model_order", "basin_starts",
-        "basin_angles", "basin_converged", "basin_wilson", "basin_icp_alone", "basin_paired", "basin_most", "basin_fewest", "basin_icp_rate",
-        "basin_icp_iterations", "cylinder_residual",
+        "basin_angles", "basin_converged", "basin_wilson", "basin_icp_alone", "basin_paired", "basin_most", "basin_fewest",
+        "basin_icp_rate", "basin_icp_iterations", "cylinder_residual",
     }
     assert set(lecture) == tested
 
