@@ -1,6 +1,6 @@
 """Every number notebook 08 quotes, against independent truth: the LQR's closed forms (optimal gain,
 gradient, Fisher matrix), the Bernoulli KL's Taylor expansion, fitted orders (cubic KL error, the
-N^{-1/2} Monte Carlo rate), predictions made in the notebook and orderings. The last test checks that
+N^{-1/2} Monte Carlo rate, of eNAC too), predictions made in the notebook and orderings. The last test checks that
 no recorded claim goes untested."""
 
 from __future__ import annotations
@@ -134,6 +134,48 @@ def test_the_loop_gives_the_librarys_iterates(lecture):
     assert lecture["loop_vs_library"] < 1e-10
 
 
+# -- §6 episodic Natural Actor-Critic -----------------------------------------------------------------------
+THETA_E = np.array([-0.4, -1.2])
+
+
+def _closed_form_natural_gradient():
+    task = lqr.default_lqr()
+    return np.linalg.solve(lqr.fisher_matrix(task, THETA_E, "trajectory"), lqr.return_gradient(task, THETA_E))
+
+
+def test_the_regression_written_out_is_the_librarys_and_solves_the_normal_equations(lecture):
+    assert lecture["enac_hand_vs_library"] < 1e-10
+    assert lecture["enac_normal_equations"] < 1e-10         # F̂ w = ĝ_b, Step 5 of the derivation
+
+
+def test_enac_gives_the_closed_form_natural_gradient_at_1000_roll_outs(lecture):
+    w = _closed_form_natural_gradient()
+    d = np.array(lecture["enac_direction_1000"])
+    rel = np.linalg.norm(d - w) / np.linalg.norm(w)
+    assert lecture["enac_rel_error_1000"] == pytest.approx(rel, rel=1e-9)
+    assert rel < 0.05                                       # issue 9: within 5 % at N = 1000
+    ns = lecture["enac_roll_outs"]
+    assert ns == [30, 100, 300, 1000]
+    i = ns.index(1000)
+    assert lecture["enac_critic_rms"][i] < 0.05             # RMS over 20 seeds
+    assert lecture["enac_critic_worst_1000"] < 0.05         # and every seed
+
+
+def test_enac_error_falls_at_the_monte_carlo_rate(lecture):
+    rms, ns = np.array(lecture["enac_critic_rms"]), np.array(lecture["enac_roll_outs"])
+    dof = ns - (2 + 1 + 5)        # residual degrees of freedom: w (K = 2), J, v (5 quadratic features of x₀)
+    assert lecture["enac_critic_slope"] == pytest.approx(np.polyfit(np.log(dof), np.log(rms), 1)[0], abs=1e-9)
+    assert lecture["enac_critic_slope"] == pytest.approx(-0.5, abs=0.15)
+
+
+def test_the_critic_not_the_regression_makes_enac_accurate(lecture):
+    i = lecture["enac_roll_outs"].index(1000)
+    critic = lecture["enac_critic_rms"][i]
+    assert lecture["enac_constant_rms_1000"] > 10 * critic
+    assert lecture["npg_rms_1000"] > 10 * critic
+    assert lecture["enac_constant_rms_1000"] > lecture["npg_rms_1000"]   # "worse than F̂⁻¹ĝ" without the critic
+
+
 def test_every_lecture_claim_is_tested(lecture):
     tested = {
         "kl_ratio_small", "kl_ratio_large", "kl_error_order", "kl_cubic_measured", "kl_cubic_predicted",
@@ -143,6 +185,8 @@ def test_every_lecture_claim_is_tested(lecture):
         "damping_large_angle", "softmax_eig_ratio", "logistic_eig_ratio", "exact_fixed_floor", "exact_fixed_kl_min",
         "exact_ls_final_gap", "exact_ls_theta", "sampled_fixed_floor", "sampled_ls_floor", "sampled_fixed_max_kl",
         "sampled_ls_max_kl", "sampled_ls_floor_400", "floor_direction_angle",
-        "loop_vs_library",
+        "loop_vs_library", "enac_hand_vs_library", "enac_normal_equations", "enac_direction_1000",
+        "enac_rel_error_1000", "enac_roll_outs", "enac_critic_rms", "enac_critic_worst_1000", "enac_critic_slope",
+        "enac_constant_rms_1000", "npg_rms_1000",
     }
     assert set(lecture) == tested
