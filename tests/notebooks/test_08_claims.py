@@ -14,12 +14,18 @@ from course.policy_gradient import lqr
 from course.policy_gradient.policies import LogisticPolicy
 
 LECTURE = "notebooks/08_natural_gradient.ipynb"
+SOLUTION = "solutions/08_natural_gradient.ipynb"
 EPS = 0.2            # the KL bound of Sections 4-5, as the notebook states it
 
 
 @pytest.fixture(scope="module")
 def lecture(executed):
     return claims_of(executed(LECTURE).notebook)
+
+
+@pytest.fixture(scope="module")
+def solution(executed):
+    return claims_of(executed(SOLUTION).notebook)
 
 
 # -- §1 the KL's quadratic model --------------------------------------------------------------------
@@ -190,3 +196,29 @@ def test_every_lecture_claim_is_tested(lecture):
         "enac_constant_rms_1000", "npg_rms_1000",
     }
     assert set(lecture) == tested
+
+
+# -- the exercise's "See it work" (solutions/08) ------------------------------------------------------------
+def test_the_students_npg_step_keeps_the_kl_and_learns(solution):
+    run = solution["your_npg_run"]
+    task = lqr.default_lqr()
+    j_star = lqr.optimal_return(task)
+    start_gap = (j_star - lqr.expected_return(task, np.zeros(2))) / abs(j_star)
+    assert run["max_kl"] <= EPS                       # every accepted step's sampled KL ≤ ε = 0.2
+    assert run["final_gap"] < start_gap / 10          # 25 iterations of 100 roll-outs from θ = 0
+    assert run["backtracked"] >= 1                    # the model's step overshot the sampled KL at least once
+
+
+def test_the_fixed_kl_step_bounces_where_the_student_predicts(solution):
+    b = solution["bounce_measured"]
+    delta = 0.5 * np.sqrt(2 * 0.03)                   # σ√(2ε): the step of Q3, whatever θ
+    low = 1.0 - np.floor(1.0 / delta) * delta         # the 2-cycle kδ ↔ (k + 1)δ around c = 1
+    assert b["step_length"] == pytest.approx(delta, rel=1e-12)
+    assert np.allclose(b["late_step_lengths"], delta, rtol=1e-9)       # the steps never shrink
+    assert b["plateau_gap"] == pytest.approx((low**2 + (delta - low) ** 2) / 2, rel=1e-9)
+    assert b["predicted_step_length"] == pytest.approx(b["step_length"], rel=1e-9)
+    assert b["predicted_plateau_gap"] == pytest.approx(b["plateau_gap"], rel=1e-6)
+
+
+def test_every_solution_claim_is_tested(solution):
+    assert set(solution) == {"your_npg_run", "bounce_measured"}
