@@ -170,3 +170,18 @@ def test_every_lecture_claim_is_tested(lecture):
         "invariance_iterations", "lqr_fisher_condition",
     }
     assert set(lecture) == tested
+
+
+# -- exercise 09, "See it work" on the solution -----------------------------------------------------------------
+def test_the_solutions_iterates_are_invariant_with_the_fisher_metric_only(solution):
+    gap = solution["see_invariance_gap"]
+    assert gap["fisher"] < 1e-10
+    assert gap["identity"] > 0.1
+
+
+def test_the_solution_reaches_the_registration_models_maximiser(solution):
+    assert solution["see_registration_distance"] < 1e-4
+
+
+def test_every_solution_claim_is_tested(solution):
+    assert set(solution) == {"see_invariance_gap", "see_registration_distance"}
