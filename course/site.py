@@ -184,7 +184,8 @@ h1 {{ font-size: 1.6rem; }} h2 {{ font-size: 1.15rem; margin: 0 0 .3rem; }}
 <h1>Line Search Applications — Lecture 6</h1>
 <p>Rigid registration of 3D depth scans (the squared distance function and its approximants, gradient descent with
 line search, ICP, Gauss–Newton and Newton-type registration) and policy gradients (finite differences,
-re-parameterisation, REINFORCE, natural gradients). Each lecture notebook below was executed top to bottom; its
+re-parameterisation, REINFORCE, natural gradients), and the construction that joins them (notebook 09: steepest ascent
+in a metric, then a line search). Each lecture notebook below was executed top to bottom; its
 controls show the state saved at the end of the run (open the notebook in JupyterLab to move them). Each exercise is
 the student version, to download, fill in and check with <code>course check</code>.</p>
 {units}
