@@ -155,6 +155,16 @@ def test_fisher_and_newton_are_invariant_and_the_euclidean_metric_is_not(lecture
     assert cond["rescaled"] == pytest.approx(np.linalg.cond(np.diag([1.0, 30.0]) @ F0 @ np.diag([1.0, 30.0])), rel=1e-6)
 
 
+def test_only_the_euclidean_run_depends_on_the_units(lecture):
+    gaps = lecture["invariance_final_gap"]
+    task = lqr.default_lqr()
+    assert gaps["fisher_original"] == pytest.approx(gaps["fisher_rescaled"], rel=1e-6, abs=1e-14)
+    assert gaps["fisher_original"] < 1e-8
+    assert gaps["identity_original"] < 1e-6                                   # F ≈ cI there: G = I is nearly G = F
+    assert np.linalg.cond(lqr.fisher_matrix(task, np.zeros(2))) < 1.05
+    assert gaps["identity_rescaled"] > 1e3 * max(gaps["identity_original"], 1e-12)
+
+
 def test_the_boyd_example_minimiser():
     c0 = np.array([[1.0, 3.0], [1.0, -3.0], [-1.0, 0.0]])
     x = np.array([-0.5 * np.log(2), 0.0])
@@ -167,7 +177,7 @@ def test_every_lecture_claim_is_tested(lecture):
         "icp_half_step_order", "reg_iterations", "reg_evaluations", "reg_armijo_steps", "reg_wolfe_median_step",
         "reg_rate_measured", "reg_rate_predicted", "reg_loop_vs_library", "pg_fixed_floor", "pg_fixed_kl",
         "pg_fixed_min_gap", "pg_ls_iterations", "pg_ls_final_theta", "pg_loop_vs_library", "invariance_gap",
-        "invariance_iterations", "lqr_fisher_condition",
+        "invariance_iterations", "invariance_final_gap", "lqr_fisher_condition",
     }
     assert set(lecture) == tested
 
