@@ -21,7 +21,7 @@ def _build(args) -> int:
             raise notebooks.NotebookError("--out is empty; expected a folder (the default is build/)")
         for path in paths:
             notebooks.read(path)
-        notebooks.build(paths, Path(args.out), html=not args.no_html)
+        notebooks.build(paths, Path(args.out), html=not args.no_html, jobs=args.jobs)
     except notebooks.NotebookError as exc:
         print(f"course build: {exc}", file=sys.stderr)
         return 1
@@ -63,7 +63,7 @@ def _jobs(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of submissions at once, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected at least 1, got {text!r}")
     return value
@@ -277,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("notebooks", nargs="*", help="notebooks to build (default: notebooks/*.ipynb)")
     p.add_argument("--out", default="build")
     p.add_argument("--no-html", action="store_true")
+    p.add_argument("--jobs", type=_jobs, default=None, help="notebooks executed at once (default: number of cores)")
     p.set_defaults(run=_build)
 
     p = sub.add_parser("release", help="make exercises/ from the sources in solutions/")

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -132,12 +133,14 @@ class NotebookError(RuntimeError):
     """A notebook could not be run or built; the message says which and why, on one line."""
 
 
-def build(paths: list[Path], out: Path, *, html: bool = True, exercises: list[Path] | None = None) -> list[Executed]:
+def build(paths: list[Path], out: Path, *, html: bool = True, exercises: list[Path] | None = None,
+          jobs: int | None = None) -> list[Executed]:
     """Execute each notebook and write it to ``out`` (``.ipynb``); with ``html`` also its page
     (``.html``), the exercises (``out/exercises/``, rendered as students get them, not executed) and
     ``out/index.html``, the table of contents (course.site). Never writes over a source notebook.
-    A notebook that fails is reported on one line and the others are still built; then
-    :class:`NotebookError` says which failed."""
+    ``jobs`` notebooks run at once, each in its own kernel (default: the number of cores; a kernel
+    computes on one core). A notebook that fails is reported on one line and the others are still
+    built; then :class:`NotebookError` says which failed."""
     exercises = exercise_notebooks() if exercises is None else exercises
     targets = {out / p.name: p for p in paths} | ({out / "exercises" / e.name: e for e in exercises} if html else {})
     sources = {p.resolve() for p in [*paths, *exercises]}
@@ -152,19 +155,25 @@ def build(paths: list[Path], out: Path, *, html: bool = True, exercises: list[Pa
 
     offline = html and site.assets_or_cdn(out)
     done, failed = [], []
-    for path in paths:
+
+    def run(path: Path) -> Executed | NotebookError:
         try:
-            result = execute(path)
+            return execute(path)
         except NotebookError as exc:
-            print(f"{path.name:<40} FAILED: {str(exc).removeprefix(path.name + ': ')}", flush=True)
-            failed.append(path)
-            continue
-        nbformat.write(result.notebook, out / path.name)
-        if html:
-            site.render(result.notebook, out / path.with_suffix(".html").name, site=out, offline=offline)
-        figures = count_figures(result.notebook)
-        print(f"{path.name:<40} {result.seconds:6.1f} s  {figures:3d} figures  -> {out / path.name}", flush=True)
-        done.append(result)
+            return exc
+
+    with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+        for path, result in zip(paths, pool.map(run, paths)):  # reported in the given order
+            if isinstance(result, NotebookError):
+                print(f"{path.name:<40} FAILED: {str(result).removeprefix(path.name + ': ')}", flush=True)
+                failed.append(path)
+                continue
+            nbformat.write(result.notebook, out / path.name)
+            if html:
+                site.render(result.notebook, out / path.with_suffix(".html").name, site=out, offline=offline)
+            figures = count_figures(result.notebook)
+            print(f"{path.name:<40} {result.seconds:6.1f} s  {figures:3d} figures  -> {out / path.name}", flush=True)
+            done.append(result)
     if html:
         for ex in exercises:
             nb = nbformat.read(ex, as_version=4)

@@ -112,7 +112,8 @@ def _course_build(*args, cwd):
     return subprocess.run([sys.executable, "-m", "course", "build", *args], cwd=cwd, capture_output=True, text=True)
 
 
-@pytest.mark.parametrize("case", ["missing", "not json", "empty out", "out is a file", "out over the source", "failing cell"])
+@pytest.mark.parametrize("case", ["missing", "not json", "empty out", "out is a file", "out over the source", "no jobs",
+                                  "failing cell"])
 def test_course_build_answers_bad_input_with_one_line_and_keeps_sources(tmp_path, case):
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 1"), nbformat.v4.new_code_cell("1 / 0")])
     source = tmp_path / "lecture.ipynb"
@@ -124,14 +125,29 @@ def test_course_build_answers_bad_input_with_one_line_and_keeps_sources(tmp_path
         "empty out": (["lecture.ipynb", "--out", ""], "--out is empty"),
         "out is a file": (["lecture.ipynb", "--out", "lecture.ipynb", "--no-html"], "is a file, expected a folder"),
         "out over the source": (["lecture.ipynb", "--out", ".", "--no-html"], "over the source notebook"),
+        "no jobs": (["lecture.ipynb", "--jobs", "0"], "argument --jobs: expected at least 1, got '0'"),
         "failing cell": (["lecture.ipynb", "--out", "out", "--no-html"], "1 of 1 notebooks failed: lecture.ipynb"),
     }[case]
     (tmp_path / "broken.ipynb").write_text("{not json")
     done = _course_build(*args, cwd=tmp_path)
-    assert done.returncode == 1
+    assert done.returncode == (2 if case == "no jobs" else 1)  # 2: a usage error, as argparse has it
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("course build: ") and expected in lines[0], done.stderr
     assert "Traceback" not in done.stdout + done.stderr and "\x1b[" not in done.stdout + done.stderr
     assert source.read_bytes() == original
     if case == "failing cell":  # the failing cell, said once, on one line
         assert "FAILED: cell 1 (1 / 0) raised ZeroDivisionError: division by zero" in done.stdout
+
+
+def test_course_build_with_two_jobs_builds_and_reports_every_notebook_in_order(tmp_path):
+    """``--jobs 2`` (two kernels at a time): every notebook is still written and reported, in the
+    order given, and a failing one is named while the others are built."""
+    names = ["c_slow", "a_fails", "b_fast"]
+    sources = {"c_slow": "import time; time.sleep(2); x = 3", "a_fails": "1 / 0", "b_fast": "x = 1"}
+    for name in names:
+        nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(sources[name])]), tmp_path / f"{name}.ipynb")
+    done = _course_build(*[f"{n}.ipynb" for n in names], "--out", "out", "--no-html", "--jobs", "2", cwd=tmp_path)
+    assert done.returncode == 1 and "1 of 3 notebooks failed: a_fails.ipynb" in done.stderr, done.stderr
+    reported = [line.split()[0] for line in done.stdout.splitlines() if line.strip()]
+    assert reported == [f"{n}.ipynb" for n in names], done.stdout
+    assert sorted(p.name for p in (tmp_path / "out").glob("*.ipynb")) == ["b_fast.ipynb", "c_slow.ipynb"]
