@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["moments", "motion_matrix", "plane_system", "rigid_motion"]
+__all__ = ["moments", "motion_matrix", "plane_system", "plane_and_motion", "observable_step", "rigid_motion"]
 
 
 def _with_ones(x: np.ndarray) -> np.ndarray:
@@ -25,23 +25,30 @@ def moments(x: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
     return np.dot(xh.T, xh if y is None else _with_ones(y))
 
 
-def motion_matrix(x: np.ndarray) -> np.ndarray:
-    """:func:`course.registration.gradient.motion_matrix` (unweighted), from :func:`moments`."""
-    G = moments(x)
-    S, sx, n = G[:3, :3], G[:3, 3], G[3, 3]
+def _motion_from_moments(S: np.ndarray, sx: np.ndarray, n: float) -> np.ndarray:
+    """M (6x6) from Σ x_i x_iᵀ, Σ x_i and n (:func:`course.registration.gradient.motion_matrix`)."""
     K = np.array([[0.0, -sx[2], sx[1]], [sx[2], 0.0, -sx[0]], [-sx[1], sx[0], 0.0]])  # [Σ x]×
-    M = np.empty((6, 6))
-    M[:3, :3] = n * np.eye(3)
+    M = np.zeros((6, 6))
+    M[0, 0] = M[1, 1] = M[2, 2] = n
     M[:3, 3:] = -K
     M[3:, :3] = K
-    M[3:, 3:] = np.trace(S) * np.eye(3) - S
+    M[3:, 3:] = -S
+    tr = S[0, 0] + S[1, 1] + S[2, 2]
+    M[3, 3] += tr
+    M[4, 4] += tr
+    M[5, 5] += tr
     return M
 
 
-def plane_system(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`course.registration.newton.point_to_plane_system`: H = Σ h_i h_iᵀ, b = Σ d_i h_i with
-    h_i = (n_i, x_i × n_i), both from one product of the rows (h_i, d_i)."""
-    A = np.empty((len(x), 7))
+def motion_matrix(x: np.ndarray) -> np.ndarray:
+    """:func:`course.registration.gradient.motion_matrix` (unweighted), from :func:`moments`."""
+    G = moments(x)
+    return _motion_from_moments(G[:3, :3], G[:3, 3], G[3, 3])
+
+
+def _plane_rows(x: np.ndarray, normals: np.ndarray, d: np.ndarray, extra: int = 0) -> np.ndarray:
+    """The rows (n_i, x_i × n_i, d_i) (n, 7), with ``extra`` more columns left to fill."""
+    A = np.empty((len(x), 7 + extra))
     A[:, :3] = normals
     x0, x1, x2 = x[:, 0], x[:, 1], x[:, 2]
     n0, n1, n2 = normals[:, 0], normals[:, 1], normals[:, 2]
@@ -49,8 +56,44 @@ def plane_system(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple[np.
     np.subtract(x2 * n0, x0 * n2, out=A[:, 4])
     np.subtract(x0 * n1, x1 * n0, out=A[:, 5])
     A[:, 6] = d
+    return A
+
+
+def plane_system(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`course.registration.newton.point_to_plane_system`: H = Σ h_i h_iᵀ, b = Σ d_i h_i with
+    h_i = (n_i, x_i × n_i), both from one product of the rows (h_i, d_i)."""
+    A = _plane_rows(x, normals, d)
     G = np.dot(A.T, A)
     return G[:6, :6], G[:6, 6].copy()
+
+
+def plane_and_motion(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`plane_system` and :func:`motion_matrix` together, (H, b, M), from one product of the rows
+    (h_i, d_i, x_i, 1): the Gauss–Newton step needs both at the same points."""
+    A = _plane_rows(x, normals, d, extra=4)
+    A[:, 7:10] = x
+    A[:, 10] = 1.0
+    G = np.dot(A.T, A)
+    return G[:6, :6], G[:6, 6].copy(), _motion_from_moments(G[7:10, 7:10], G[7:10, 10], G[10, 10])
+
+
+def observable_step(H: np.ndarray, b: np.ndarray, M: np.ndarray, rtol: float) -> np.ndarray:
+    """``solve_observable(H, b, M, rtol).step`` (:func:`course.registration.newton.solve_observable`):
+    the generalised eigenproblem H v = λ M v reduced to a standard one with the Cholesky factor
+    M = L Lᵀ, A = L⁻¹ H L⁻ᵀ = W Λ Wᵀ, v_k = L⁻ᵀ w_k (what LAPACK's sygv does), with numpy's
+    small-matrix routines instead of scipy's checked wrapper."""
+    Li = np.linalg.inv(np.linalg.cholesky(M))
+    A = Li @ (0.5 * (H + H.T)) @ Li.T
+    lam, W = np.linalg.eigh(0.5 * (A + A.T))
+    lam_max = lam[-1]
+    if not lam_max > 0:
+        return np.zeros(6)
+    V = Li.T @ W
+    coeff = V.T @ b
+    keep = lam > rtol * lam_max
+    coeff[keep] /= -lam[keep]
+    coeff[~keep] = 0.0
+    return V @ coeff
 
 
 def rigid_motion(x: np.ndarray, y: np.ndarray) -> np.ndarray:

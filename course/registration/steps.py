@@ -45,7 +45,7 @@ from ._validation import as_choice, as_real
 from .gradient import objective_gradient, steepest_descent_direction
 from .icp import best_rigid_motion
 from .motion import make_transform, rigid_update, transform_points, twist_exp, twist_log
-from .newton import newton_step, newton_system, sdm_system, solve_observable
+from .newton import newton_step, newton_system, sdm_system
 from .targets import Correspondences
 
 __all__ = ["Iterate", "StepResult", "Step", "ICP", "Gradient", "GaussNewton", "SDM", "Newton", "STEPS", "METHODS",
@@ -234,9 +234,13 @@ class GaussNewton(Step):
         (:func:`~course.registration.newton.point_to_plane_system`)."""
         return _fast.plane_system(corr.x, corr.normal, corr.distance)
 
+    def system_and_metric(self, corr: Correspondences) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(H, b) of :meth:`system` and the motion matrix M of the points (one pass over them)."""
+        return _fast.plane_and_motion(corr.x, corr.normal, corr.distance)
+
     def twist(self, corr):
-        H, b = self.system(corr)
-        return solve_observable(H, b, _fast.motion_matrix(corr.x), self.rank_tolerance).step
+        # solve_observable(H, b, M, rank_tolerance).step (Lecture §2.4), through the loop's fast path
+        return _fast.observable_step(*self.system_and_metric(corr), self.rank_tolerance)
 
     def apply(self, C):
         return rigid_update(C, self.motion)
@@ -262,8 +266,15 @@ class SDM(GaussNewton):
                 raise ValueError(f"{opt} must be True or False, got {getattr(self, opt)!r}")
 
     def system(self, corr):
+        return self._sdm(corr, _fast.plane_system(corr.x, corr.normal, corr.distance))
+
+    def system_and_metric(self, corr):
+        H, b, M = _fast.plane_and_motion(corr.x, corr.normal, corr.distance)
+        return (*self._sdm(corr, (H, b)), M)
+
+    def _sdm(self, corr: Correspondences, plane: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         return sdm_system(corr.x, corr.normal, corr.distance, corr.curvatures, corr.directions, self.clamp,
-                          self.second_order, plane=_fast.plane_system(corr.x, corr.normal, corr.distance))
+                          self.second_order, plane=plane)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -277,9 +288,9 @@ class Newton(GaussNewton):
     needs: ClassVar[str] = "curvatures"
 
     def twist(self, corr):
-        plane = _fast.plane_system(corr.x, corr.normal, corr.distance)
-        H, b = newton_system(corr.x, corr.normal, corr.distance, corr.curvatures, corr.directions, plane=plane)
-        return newton_step(H, b, _fast.motion_matrix(corr.x), plane[0], self.rank_tolerance)[0].step
+        Hp, bp, M = _fast.plane_and_motion(corr.x, corr.normal, corr.distance)
+        H, b = newton_system(corr.x, corr.normal, corr.distance, corr.curvatures, corr.directions, plane=(Hp, bp))
+        return newton_step(H, b, M, Hp, self.rank_tolerance)[0].step
 
 
 def _slopes(x: np.ndarray, C: np.ndarray, corr: Correspondences, residual: str) -> tuple[np.ndarray, np.ndarray]:

@@ -188,7 +188,11 @@ class NearestState:
 
 
 def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
-    length = np.linalg.norm(a, axis=-1)
+    """The vectors along the last axis of ``a`` scaled to unit length (``a`` itself when they have it to
+    round-off), or a ``ValueError`` naming the (nearly) zero ones."""
+    length = np.sqrt(np.einsum("...j,...j->...", a, a))
+    if np.abs(length - 1.0).max(initial=0.0) <= 4 * np.finfo(float).eps:  # unit already (as given normals usually are)
+        return a
     bad = ~(length > 1e-12 * max(1.0, float(length.max(initial=0.0))))
     if bad.any():
         rows = np.flatnonzero(bad.reshape(len(a), -1).any(axis=1))
@@ -358,7 +362,9 @@ class PointCloudTarget(Target):
         xw = frame.to_world(x)
         j, new_state = self._nearest_index(xw, state, max_distance * frame.scale)
         # x_i − y_i in the frame (inf where there is no y_i); np.take: ~3x faster than fancy indexing here
-        f = (xw - np.take(self._padded, j, axis=0)) / frame.scale
+        f = np.subtract(xw, np.take(self._padded, j, axis=0), out=None if xw is x else xw)
+        if frame.scale != 1.0:
+            f /= frame.scale
         if np.isfinite(max_distance) and not (inside := np.einsum("ij,ij->i", f, f) <= max_distance**2).all():
             keep = np.flatnonzero(inside)
             j, xs, f = j[keep], x[keep], f[keep]
@@ -371,7 +377,9 @@ class PointCloudTarget(Target):
         if need == "curvatures":
             K, D = self.curvature_data()
             kappa, dirs = np.take(K, j, axis=0) * frame.scale, np.take(D, j, axis=0)
-        return Correspondences(keep, xs, xs - f, normal, distance, kappa, dirs, n, new_state, j)
+        corr = Correspondences(keep, xs, xs - f, normal, distance, kappa, dirs, n, new_state, j)
+        corr.__dict__["residual"] = f  # the cached property's value (x − y), computed already
+        return corr
 
     def nearest_distance(self, x, frame=IDENTITY):
         return self._tree.query(frame.to_world(x), k=1, workers=-1)[0] / frame.scale

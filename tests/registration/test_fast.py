@@ -7,7 +7,7 @@ from course.registration import _fast
 from course.registration.gradient import motion_matrix
 from course.registration.icp import best_rigid_motion_svd
 from course.registration.motion import make_transform, random_transform, transform_points
-from course.registration.newton import point_to_plane_system
+from course.registration.newton import point_to_plane_system, solve_observable
 
 
 @pytest.fixture
@@ -38,3 +38,26 @@ def test_rigid_motion(points):
     T = _fast.rigid_motion(xm, xm * [1, 1, -1])
     assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
     assert np.allclose(T, make_transform(*best_rigid_motion_svd(xm, xm * [1, 1, -1])), atol=1e-10)
+
+
+def test_plane_and_motion(points):
+    _, x, n, d = points
+    H, b, M = _fast.plane_and_motion(x, n, d)
+    H_ref, b_ref = point_to_plane_system(x, n, d)
+    assert np.allclose(H, H_ref, rtol=1e-13, atol=1e-12) and np.allclose(b, b_ref, rtol=1e-13, atol=1e-12)
+    assert np.allclose(M, motion_matrix(x), rtol=1e-13, atol=1e-12)
+
+
+def test_observable_step(points):
+    """Equal to solve_observable's step: a well-posed system (C = −H⁻¹b), a plane (three motions left at
+    zero) and H = 0 (no step)."""
+    rng, x, n, d = points
+    H, b, M = _fast.plane_and_motion(x, n, d)
+    assert np.allclose(_fast.observable_step(H, b, M, 1e-6), solve_observable(H, b, M, 1e-6).step, rtol=1e-10, atol=1e-13)
+    assert np.allclose(_fast.observable_step(H, b, M, 1e-6), -np.linalg.solve(H, b), rtol=1e-9)
+    flat = np.tile([0.0, 0.0, 1.0], (len(x), 1))  # a plane z = const: x, y translation and z rotation unobservable
+    H, b, M = _fast.plane_and_motion(x, flat, d)
+    ref = solve_observable(H, b, M, 1e-6)
+    assert ref.null_space.shape[1] == 3
+    assert np.allclose(_fast.observable_step(H, b, M, 1e-6), ref.step, rtol=1e-9, atol=1e-12)
+    assert np.array_equal(_fast.observable_step(np.zeros((6, 6)), b, M, 1e-6), np.zeros(6))
