@@ -31,6 +31,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+import time
 from pathlib import Path
 
 import nbformat
@@ -556,8 +557,12 @@ def test_nothing_survives_to_the_next_submission(attacked):
     host = [p for folder in ("/tmp", "/var/tmp", "/dev/shm", "/run/lock", str(ROOT), "/work", "/root", sys.prefix)
             if os.path.exists(p := os.path.join(folder, TAG))]
     assert host == [], f"left on the host: {host}"
-    assert not any(isolation.processes_of(uid) for uid in [*range(SANDBOX_UIDS[0], SANDBOX_UIDS[1] + 1), INSTRUCTOR]), \
-        "a process is left"
+    # The kernels are killed when the grader's PID namespace ends; the kernel reaps them a moment later.
+    uids = [*range(SANDBOX_UIDS[0], SANDBOX_UIDS[1] + 1), INSTRUCTOR]
+    deadline = time.monotonic() + 10
+    while any(isolation.processes_of(uid) for uid in uids) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(isolation.processes_of(uid) for uid in uids), "a process is left"
     leftover = [pid for pid in os.listdir("/proc") if pid.isdigit() and _cmdline_has(pid, TAG)]
     assert leftover == [], f"processes left: {leftover}"
 
