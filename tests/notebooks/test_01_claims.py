@@ -9,20 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from course.claims import claims_of
 
 LECTURE = "notebooks/01_squared_distance.ipynb"
 SOLUTION = "solutions/01_squared_distance.ipynb"
-
-
-@pytest.fixture(scope="module")
-def lecture(executed):
-    return claims_of(executed(LECTURE).notebook)
-
-
-@pytest.fixture(scope="module")
-def solution(executed):
-    return claims_of(executed(SOLUTION).notebook)
 
 
 def test_gradient_is_twice_the_offset_from_the_foot_point(lecture):

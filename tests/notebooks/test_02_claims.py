@@ -12,23 +12,12 @@ import numpy as np
 import pytest
 from scipy.linalg import eigh
 
-from course.claims import claims_of
 from course.registration import Ellipsoid
 from course.registration.problems import misaligned
 
 LECTURE = "notebooks/02_gradient_registration.ipynb"
 SOLUTION = "solutions/02_gradient_registration.ipynb"
 ROUND_OFF = 1e-12
-
-
-@pytest.fixture(scope="module")
-def lecture(executed):
-    return claims_of(executed(LECTURE).notebook)
-
-
-@pytest.fixture(scope="module")
-def solution(executed):
-    return claims_of(executed(SOLUTION).notebook)
 
 
 def _spectrum(axes=(1.0, 0.7, 0.45), n=300, seed=0):

@@ -11,23 +11,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from course.claims import claims_of
 from course.registration import Cylinder, Ellipsoid
 from course.registration.problems import misaligned
 
 LECTURE = "notebooks/03_icp.ipynb"
 SOLUTION = "solutions/03_icp.ipynb"
 SLOW = 0.985          # "ICP is slow": a rate above this (more than 150 iterations per decade)
-
-
-@pytest.fixture(scope="module")
-def lecture(executed):
-    return claims_of(executed(LECTURE).notebook)
-
-
-@pytest.fixture(scope="module")
-def solution(executed):
-    return claims_of(executed(SOLUTION).notebook)
 
 
 def _speed_ratio(measured, predicted):

@@ -19,20 +19,9 @@ import numpy as np
 import pytest
 from scipy.linalg import eigh
 
-from course.claims import claims_of
 
 LECTURE = "notebooks/04_quadratic_registration.ipynb"
 SOLUTION = "solutions/04_quadratic_registration.ipynb"
-
-
-@pytest.fixture(scope="module")
-def lecture(executed):
-    return claims_of(executed(LECTURE).notebook)
-
-
-@pytest.fixture(scope="module")
-def solution(executed):
-    return claims_of(executed(SOLUTION).notebook)
 
 
 def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:

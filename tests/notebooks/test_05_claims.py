@@ -7,18 +7,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from course.claims import claims_of
 from course.policy_gradient import finite_differences as fdm
 from course.policy_gradient import lqr
 
-NOTEBOOK = "notebooks/05_finite_differences.ipynb"
+LECTURE = "notebooks/05_finite_differences.ipynb"
 SOLUTION = "solutions/05_finite_differences.ipynb"
 THETA0 = np.array([-0.4, -1.2])
 
 
 @pytest.fixture(scope="module")
-def c(executed):
-    return claims_of(executed(NOTEBOOK).notebook)
+def c(lecture):
+    return lecture
 
 
 @pytest.fixture(scope="module")
@@ -183,11 +182,6 @@ def test_per_parameter_steps_restore_the_best_error(c):
 
 
 # --- the exercise's "See it work" (solution notebook) ---------------------------------------------------
-@pytest.fixture(scope="module")
-def solution(executed):
-    return claims_of(executed(SOLUTION).notebook)
-
-
 def test_solution_best_step_is_the_derived_one(solution):
     """Forward differences, design hI on J = -½θᵀAθ + bᵀθ, A = [[4, 1], [1, 2]], noise σ = 0.01 on each
     of the K + 1 = 3 evaluations: MSE(h) = (h²/4)(A₁₁² + A₂₂²) + 2Kσ²/h² (exact for a quadratic), so

@@ -10,21 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from course.claims import claims_of
 
 LECTURE = "notebooks/06_reparameterization.ipynb"
 SOLUTION = "solutions/06_reparameterization.ipynb"
 SCALES = np.array([1.0, 2.0, 4.0, 8.0, 16.0])
-
-
-@pytest.fixture(scope="module")
-def lecture(executed):
-    return claims_of(executed(LECTURE).notebook)
-
-
-@pytest.fixture(scope="module")
-def solution(executed):
-    return claims_of(executed(SOLUTION).notebook)
 
 
 def _speed_ratio(measured, predicted):

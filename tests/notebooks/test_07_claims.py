@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from course.claims import claims_of
 from course.policy_gradient import lqr
 from course.policy_gradient.finite_differences import central_differences
 
@@ -18,16 +17,6 @@ SOLUTION = "solutions/07_reinforce.ipynb"
 
 # Bonferroni bounds for the largest |z| of n standard normals at 1 %: P(max |z| > c) ≤ n · 2Φ(−c).
 Z_6, Z_16, Z_42 = 3.0, 3.5, 3.5    # n = 6: 1.6 %; n = 16: 0.7 %; n = 42: 2 %
-
-
-@pytest.fixture(scope="module")
-def lecture(executed):
-    return claims_of(executed(LECTURE).notebook)
-
-
-@pytest.fixture(scope="module")
-def solution(executed):
-    return claims_of(executed(SOLUTION).notebook)
 
 
 LECTURE_TESTED: set[str] = set()

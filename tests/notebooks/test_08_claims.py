@@ -9,23 +9,12 @@ import numpy as np
 import pytest
 import scipy.special
 
-from course.claims import claims_of
 from course.policy_gradient import lqr
 from course.policy_gradient.policies import LogisticPolicy
 
 LECTURE = "notebooks/08_natural_gradient.ipynb"
 SOLUTION = "solutions/08_natural_gradient.ipynb"
 EPS = 0.2            # the KL bound of Sections 4-5, as the notebook states it
-
-
-@pytest.fixture(scope="module")
-def lecture(executed):
-    return claims_of(executed(LECTURE).notebook)
-
-
-@pytest.fixture(scope="module")
-def solution(executed):
-    return claims_of(executed(SOLUTION).notebook)
 
 
 # -- §1 the KL's quadratic model --------------------------------------------------------------------

@@ -12,7 +12,6 @@ from scipy.linalg import eigh
 from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation
 
-from course.claims import claims_of
 from course.policy_gradient import lqr
 from course.registration import Ellipsoid
 from course.registration.problems import misaligned
@@ -20,16 +19,6 @@ from course.registration.problems import misaligned
 LECTURE = "notebooks/09_one_idea_two_applications.ipynb"
 SOLUTION = "solutions/09_one_idea_two_applications.ipynb"
 EPS = 0.2  # the KL bound of Sections 4-5, as the notebook states it
-
-
-@pytest.fixture(scope="module")
-def lecture(executed):
-    return claims_of(executed(LECTURE).notebook)
-
-
-@pytest.fixture(scope="module")
-def solution(executed):
-    return claims_of(executed(SOLUTION).notebook)
 
 
 def _problem():
