@@ -43,6 +43,7 @@ __all__ = [
 FISHER_KINDS = ("trajectory", "per_step", "policy")
 NORMALIZATIONS = ("trajectory", "step")
 SOLVERS = ("cholesky", "cg", "pinv")
+ROUND_OFF = 1e-9  # kl_line_search's first trial: the KL step, this much (relatively) inside the bound
 
 
 def estimate_fisher(
@@ -196,7 +197,10 @@ def kl_line_search(
 
     by :func:`course.line_search.backtracking_armijo` on ``φ(α) = -improvement(θ + αd)``. Every
     accepted step keeps the batch's sampled KL within ε, whatever the quadratic model predicted.
-    ``shrink=0.8`` as in Spinning Up's TRPO. Returns the line search result (``step`` = α; if
+    ``shrink=0.8`` as in Spinning Up's TRPO. The first trial is the KL step shortened by a relative
+    ``1e-9`` (``ROUND_OFF``): where the KL is exactly ½δᵀFδ (a Gaussian policy's mean parameters, the
+    exact F), the KL step lies *on* the bound, and round-off alone would otherwise decide whether it
+    passes ``KL ≤ ε``. Returns the line search result (``step`` = α; if
     ``success`` is False, no step is acceptable and the caller should not move), or ``None`` when
     ``g = 0`` (no ascent direction, no search). ``estimate`` needs a ``surrogate`` (e.g. from
     :func:`natural_gradient`).
@@ -210,7 +214,7 @@ def kl_line_search(
         return None
     sur = estimate.surrogate
     return backtracking_armijo(lambda a: -sur.improvement(theta + a * d), 0.0, -float(np.dot(estimate.gradient, d)),
-                               step0=a0, shrink=shrink, c1=c1, max_evaluations=count("max_evaluations", max_evaluations),
+                               step0=a0 * (1.0 - ROUND_OFF), shrink=shrink, c1=c1, max_evaluations=count("max_evaluations", max_evaluations),
                                accept=lambda a, value: sur.kl(theta + a * d) <= epsilon)
 
 

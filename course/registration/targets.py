@@ -206,7 +206,8 @@ class PointCloudTarget(Target):
     directions (m, 2, 3), validated here once; the KD-tree is built here once. Missing normals and
     curvatures are estimated on first use (:mod:`course.registration.estimation`, ``k`` neighbours).
     ``cache_neighbours=False`` turns off the nearest-neighbour candidates of :meth:`nearest` (every query
-    goes to the KD-tree)."""
+    goes to the KD-tree). Float64 points and unit normals are kept without a copy (as scipy's ``cKDTree``
+    keeps its data): do not modify them after constructing the target."""
 
     def __init__(
         self,

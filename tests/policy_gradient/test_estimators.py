@@ -269,3 +269,22 @@ def test_constant_step_has_a_noise_floor_robbins_monro_converges():
     np.testing.assert_allclose(const.step, alpha)
     slow = run(training.robbins_monro_step(alpha, tau=10.0, power=0.6))
     np.testing.assert_allclose(slow.step, alpha / (1 + np.arange(4000) / 10.0) ** 0.6, rtol=1e-14)
+
+
+def test_kl_line_search_accepts_the_kl_step_when_the_kl_is_exactly_quadratic():
+    """With the exact F and a KL that is exactly ½δᵀFδ, the KL step lies on the bound: the first trial must pass
+    KL ≤ ε whatever the round-off (on many of these instances ½(αd)ᵀF(αd) computes to just above ε)."""
+    rng = np.random.default_rng(0)
+    eps, above = 0.2, 0
+    for _ in range(200):
+        m = rng.normal(size=(3, 3))
+        f, g, theta = m @ m.T + 0.1 * np.eye(3), rng.normal(size=3), rng.normal(size=3)
+        d = np.linalg.solve(f, g)
+        kl = lambda t: 0.5 * (t - theta) @ f @ (t - theta)
+        a0 = ng.kl_step_length(g, d, eps)
+        above += kl(theta + a0 * d) > eps                    # round-off alone puts the plain KL step outside
+        sur = ng.Surrogate(kl=kl, improvement=lambda t: g @ (t - theta))   # linear: Armijo always holds
+        res = ng.kl_line_search(GradientEstimate(g, np.zeros(3), direction=d, fisher=f, surrogate=sur), theta, eps)
+        assert res.success and res.evaluations == 1 and res.step == pytest.approx(a0, rel=1e-8)
+        assert kl(theta + res.step * d) <= eps
+    assert above >= 10
