@@ -20,13 +20,17 @@ verdict numbers the notebooks quote and the chosen hyper-parameters as a ``TUNED
 from __future__ import annotations
 
 import argparse
+import fcntl
+import json
+import pathlib
+import subprocess
+import sys
 import time
 
 import numpy as np
 
 from course.policy_gradient import comparison as C
 from course.policy_gradient import lqr
-from course.policy_gradient.finite_differences import optimal_perturbation_size  # noqa: F401  (documentation)
 
 TUNING_SEEDS = (100, 101)
 SEEDS = tuple(range(10))
@@ -71,23 +75,6 @@ TASKS = {
 }
 
 
-def conditioning(task: lqr.LQR) -> dict:
-    """Why the natural gradient helps on the LQR: condition numbers at θ₀ = 0 and θ* of the Hessian
-    -∇²J (central differences of the closed-form gradient), of the Fisher matrix F, and of F⁻¹(-∇²J)
-    (the curvature the natural gradient sees; 1 would be Newton's)."""
-    out = {}
-    for label, th in (("θ0", np.zeros(task.n_params)), ("θ*", lqr.optimal_theta(task))):
-        h = np.column_stack([(lqr.return_gradient(task, th + 1e-6 * e) - lqr.return_gradient(task, th - 1e-6 * e)) / 2e-6
-                             for e in np.eye(task.n_params)])
-        neg_h = -0.5 * (h + h.T)
-        f = lqr.fisher_matrix(task, th, "trajectory")
-        ev = np.linalg.eigvalsh(neg_h)
-        evn = np.real(np.linalg.eigvals(np.linalg.solve(f, neg_h)))
-        out[label] = {"kappa_H": ev.max() / ev.min() if ev.min() > 0 else np.inf, "kappa_F": np.linalg.cond(f),
-                      "kappa_FinvH": evn.max() / evn.min() if evn.min() > 0 else np.inf}
-    return out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller budgets, 3 seeds (a smoke run, not the reported table)")
@@ -96,72 +83,94 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=None,
                     help=f"report seeds 0 … N-1 (default {len(SEEDS)}, 3 with --quick); tuning always uses {TUNING_SEEDS}")
     ap.add_argument("--jobs", type=int, default=2, help="forked worker processes (results do not depend on it)")
+    ap.add_argument("--out", type=pathlib.Path, default=None,
+                    help="write every run to this JSON file (tasks already in it are kept unless re-run), "
+                         "e.g. course/data/policy_gradient_comparison.json, which notebook 08 reads")
     args = ap.parse_args()
     n_seeds = args.seeds if args.seeds is not None else (3 if args.quick else len(SEEDS))
     if not n_seeds >= 1:
         ap.error(f"--seeds must be ≥ 1, got {n_seeds}")
     seeds = tuple(range(n_seeds))
     t_all = time.perf_counter()
-    results, tasks = {}, {}
+    results, tasks, facts = {}, {}, {}
     for key in args.tasks:
         make, grids = TASKS[key]
         task = make(args.quick)
         t0 = time.perf_counter()
         res = C.compare(task, seeds, grids=grids, tuning_seeds=TUNING_SEEDS, methods=args.methods, n_jobs=args.jobs)
         tasks[key], results[key] = task, res
+        facts[key] = extras(key, task)
         print("\n" + C.summary_table(task, res), flush=True)
+        for name, r in res.items():
+            edge = C.tuned_at_edge(grids[name], r.hyper)
+            if edge:
+                print(f"  WARNING {name}: tuned {edge} at the edge of the grid {grids[name]}", flush=True)
         print(f"  tuning (seeds {TUNING_SEEDS}; median budget to reach, median final):")
         for name, r in res.items():
             print(f"    {name:<19} " + "; ".join(f"{h}: {'∞' if not np.isfinite(s[0]) else f'{task.to_units(s[0]):.4g}'}, {-s[1]:.3g}"
                                                   for h, s in r.tuning))
         print(f"  wall time {time.perf_counter() - t0:.0f} s (median per reported run: "
               + ", ".join(f"{n} {np.median([run.wall_time for run in r.runs]):.1f}s" for n, r in res.items()) + ")", flush=True)
-    verdict(tasks, results, seeds)
+        if args.out is not None:
+            protocol = {"command": "python " + " ".join(sys.argv), "quick": args.quick, "seeds": list(seeds),
+                        "tuning_seeds": list(TUNING_SEEDS), "grids": {m: grids[m] for m in res},
+                        "commit": subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip(),
+                        "wall_time": time.perf_counter() - t0}
+            _write(args.out, key, {**C.results_to_json(task, res, protocol), "facts": facts[key]})
+    verdict(tasks, results, seeds, facts)
     print("\nTUNED = {" + ", ".join(f"{tasks[k].name!r}: {{" + ", ".join(f"{m!r}: {r.hyper}" for m, r in res.items()) + "}"
                                     for k, res in results.items()) + "}")
     print(f"\ntotal benchmark time {time.perf_counter() - t_all:.0f} s")
 
 
-def verdict(tasks: dict, results: dict, seeds) -> None:
-    print("\nVERDICT (numbers for notebooks 07-09; medians over seeds " + f"{list(seeds)}; tuning seeds {list(TUNING_SEEDS)})")
-    for key in ("well", "ill"):
-        if key not in results:
-            continue
-        res, task = results[key], tasks[key]
-        cond = conditioning(lqr.default_lqr() if key == "well" else lqr.ill_conditioned_lqr())
-        print(f"  {task.name}: κ(-∇²J) {cond['θ0']['kappa_H']:.3g} at θ0, {cond['θ*']['kappa_H']:.3g} at θ*; κ(F) "
-              f"{cond['θ*']['kappa_F']:.3g}; κ(F⁻¹(-∇²J)) {cond['θ0']['kappa_FinvH']:.3g} at θ0, {cond['θ*']['kappa_FinvH']:.3g} at θ*")
-        for fast in ("NPG", "eNAC"):
-            for slow in ("vanilla", "finite differences", "random search"):
-                if fast in res and slow in res:
-                    ratio, bound = C.speedup(res, slow, fast)
-                    print(f"    {fast} reaches a 1 % gap to J* (and holds it) in {'≥ ' if bound else ''}{ratio:.3g}× fewer roll-outs than {slow}")
-        for m, r in res.items():
-            gaps = -r.finals
-            print(f"    {m:<19} final gap (J*-J)/|J*|: median {np.median(gaps):.2e}, IQR [{np.percentile(gaps, 25):.2e}, "
-                  f"{np.percentile(gaps, 75):.2e}]; reached {int(np.isfinite(r.reached).sum())}/{len(r.runs)}")
-    if "cartpole" in results:
-        res, task = results["cartpole"], tasks["cartpole"]
-        rs = res.get("random search")
+def _write(path: pathlib.Path, key: str, entry: dict) -> None:
+    """Add (or replace) one task's methods in the results file, under a lock (several benchmark processes may
+    write different tasks into the same file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        data = json.loads(path.read_text()) if path.exists() else {}
+        if key in data:  # a re-run of some methods replaces those methods only
+            entry = {**entry, "methods": {**data[key]["methods"], **entry["methods"]}}
+        data[key] = entry
+        path.write_text(json.dumps(dict(sorted(data.items())), indent=None, separators=(",", ":")) + "\n")
+
+
+LQRS = {"well": lqr.default_lqr, "ill": lqr.ill_conditioned_lqr}
+
+
+def extras(key: str, task: C.ComparisonTask) -> dict:
+    """Task facts the verdict quotes beside the runs: the LQRs' condition numbers
+    (``comparison.lqr_conditioning``); on CartPole the fraction of 100 random gains θ ~ N(0, I) that
+    already score ≥ 475 (how easy the task is for a linear policy)."""
+    if key in LQRS:
+        return {"conditioning": C.lqr_conditioning(LQRS[key]())}
+    if key == "cartpole":
         guesses = np.random.default_rng(7).standard_normal((100, task.policy.n_params))
-        p_guess = np.mean([task.evaluate(th) >= task.target for th in guesses])
-        print(f"  CartPole-v1 (env steps to a greedy 100-episode mean ≥ 475); pure guessing: {p_guess:.0%} of 100 "
-              f"random θ ~ N(0, I) already score ≥ 475 on the evaluation episodes:")
-        for m, r in res.items():
-            q = C.quantiles(r.reached, [25, 50, 75])
-            line = (f"    {m:<19} solved {int(np.isfinite(r.reached).sum())}/{len(r.runs)}, median {q[1]:.4g} [IQR {q[0]:.4g}, {q[2]:.4g}], "
-                    f"fastest {np.min(r.reached):.4g}")
-            if rs is not None and m != "random search":
-                ratio, bound = C.speedup(res, "random search", m)
-                line += f"; random search / {m}: {'≥ ' if bound else ''}{ratio:.3g}×"
-            print(line)
-    for key in ("swingup", "throw"):
-        if key in results:
-            task, res = tasks[key], results[key]
-            print(f"  {task.name} ({task.score_name} ≥ {task.target:g} with greedy evaluation):")
-            for m, r in res.items():
-                print(f"    {m:<19} reached on {int(np.isfinite(r.reached).sum())}/{len(r.runs)} seeds; final {task.score_name} "
-                      f"median {np.median(r.finals):.3g}, per seed {np.round(r.finals, 3).tolist()}")
+        return {"guess_rate": float(np.mean([task.evaluate(th) >= task.target for th in guesses])), "n_guesses": 100}
+    return {}
+
+
+def verdict(tasks: dict, results: dict, seeds, facts: dict) -> None:
+    """Prints ``comparison.verdict(results)`` — the function notebook 08 calls on the results file."""
+    v = C.verdict(results)
+    print("\nVERDICT (comparison.verdict; the numbers notebook 08 quotes; seeds " + f"{list(seeds)}, tuning seeds {list(TUNING_SEEDS)})")
+    for key, entry in v.items():
+        task = tasks[key]
+        print(f"  {task.name} ({task.score_name} ≥ {task.target:g}; budget in {task.unit}); best: {entry['best']}")
+        if "conditioning" in facts.get(key, {}):
+            c = facts[key]["conditioning"]
+            print(f"    κ(-∇²J) {c['theta0']['kappa_H']:.3g} at θ0, {c['theta_star']['kappa_H']:.3g} at θ*; κ(F) at θ* "
+                  f"{c['theta_star']['kappa_F']:.3g}; κ(F⁻¹(-∇²J)) {c['theta0']['kappa_FinvH']:.3g} at θ0, {c['theta_star']['kappa_FinvH']:.3g} at θ*")
+        if "guess_rate" in facts.get(key, {}):
+            print(f"    pure guessing: {facts[key]['guess_rate']:.0%} of {facts[key]['n_guesses']} random θ ~ N(0, I) already score ≥ {task.target:g}")
+        for m, d in entry["methods"].items():
+            r, f = d["reach_q"], d["final_q"]
+            print(f"    {m:<19} reached {d['reached']}/{d['seeds']}; to reach {r[1]:.4g} [{r[0]:.4g}, {r[2]:.4g}] {task.unit}; "
+                  f"final {f[1]:.3g} [{f[0]:.3g}, {f[2]:.3g}]")
+        for pair, d in entry["speedup"].items():
+            slow, fast = pair.split("/")
+            print(f"    {fast} needs {'≥ ' if d['lower_bound'] else ''}{d['ratio']:.3g}× fewer {task.unit} than {slow} (median budgets to reach)")
 
 
 if __name__ == "__main__":

@@ -57,6 +57,11 @@ __all__ = [
     "summary_table",
     "quantiles",
     "speedup",
+    "results_to_json",
+    "results_from_json",
+    "lqr_conditioning",
+    "tuned_at_edge",
+    "verdict",
 ]
 
 METHODS = ("finite differences", "vanilla", "NPG", "eNAC", "random search")
@@ -588,3 +593,100 @@ def swing_up_task(batch: int = 12, n_iterations: int = 40, n_eval: int = 20, eva
         target=float(target), batch=batch, n_iterations=n_iterations, eval_every=eval_every, baseline="state",
         value_features=_start_state_features, greedy_returns=True, rollout_steps=200, criterion="first",
         score_name="upright fraction")
+
+
+# ----------------------------------------------------------------------------- results file and verdict
+def _num(v) -> float | str:
+    """A float for JSON (±∞ and NaN as the strings "inf", "-inf", "nan")."""
+    v = float(v)
+    return v if np.isfinite(v) else repr(v)
+
+
+def _unnum(v) -> float:
+    return float(v)  # float("inf"), float("-inf"), float("nan") read the strings back
+
+
+def results_to_json(task: ComparisonTask, results: dict[str, "MethodResult"], protocol: dict | None = None) -> dict:
+    """One task's results as plain JSON: the task's protocol (target, criterion, budget, batch, unit) and,
+    per method, the hyper-parameters, the tuning table and every reported run (seed, the evaluations'
+    env steps and scores, reached, diverged, final θ). :func:`results_from_json` reads it back."""
+    return {
+        "name": task.name, "target": task.target, "criterion": task.criterion, "hold": task.hold, "unit": task.unit,
+        "rollout_steps": task.rollout_steps, "budget": task.to_units(_budget(task)).item(), "batch": task.batch,
+        "score_name": task.score_name, "n_points": int(next(iter(results.values())).grid.size),
+        "methods": {m: {"hyper": r.hyper, "protocol": dict(protocol or {}),
+                        "tuning": [{"hyper": h, "reach": _num(s[0]), "final": _num(-s[1])} for h, s in r.tuning],
+                        "runs": [{"seed": run.seed, "env_steps": [_num(v) for v in run.env_steps],
+                                  "scores": [_num(v) for v in run.scores], "reached": run.reached,
+                                  "diverged": run.diverged, "wall_time": run.wall_time,
+                                  "theta": [_num(v) for v in run.theta]} for run in r.runs]}
+                    for m, r in results.items()},
+    }
+
+
+def results_from_json(entry: dict) -> dict[str, "MethodResult"]:
+    """``{method: MethodResult}`` from one task's :func:`results_to_json` entry (curves rebuilt on the
+    same grid as :func:`compare`)."""
+    per = float(entry["rollout_steps"] or 1)
+    out = {}
+    for m, d in entry["methods"].items():
+        runs = [Run(m, r["seed"], dict(d["hyper"]), np.array([_unnum(v) for v in r["env_steps"]]),
+                    np.array([_unnum(v) for v in r["scores"]]), r["reached"], r["diverged"], r["wall_time"],
+                    np.array([_unnum(v) for v in r["theta"]])) for r in d["runs"]]
+        budget = max(r.env_steps[-1] for r in runs)
+        grid_steps = np.linspace(0.0, budget, entry["n_points"])
+        tuning = [(t["hyper"], (_unnum(t["reach"]), -_unnum(t["final"]))) for t in d["tuning"]]
+        out[m] = MethodResult(m, dict(d["hyper"]), runs, grid_steps / per,
+                              np.array([_curve(r, grid_steps) for r in runs]), per, tuning)
+    return out
+
+
+def lqr_conditioning(task) -> dict:
+    """Why the natural gradient can help on an LQR: condition numbers at θ₀ = 0 and at θ* of the
+    Hessian -∇²J (central differences of the closed-form gradient), of the trajectory Fisher matrix F
+    and of F⁻¹(-∇²J) (the curvature the natural gradient sees; 1 would be Newton's)."""
+    from . import lqr
+
+    out = {}
+    for label, th in (("theta0", np.zeros(task.n_params)), ("theta_star", lqr.optimal_theta(task))):
+        h = np.column_stack([(lqr.return_gradient(task, th + 1e-6 * e) - lqr.return_gradient(task, th - 1e-6 * e)) / 2e-6
+                             for e in np.eye(task.n_params)])
+        neg_h = -0.5 * (h + h.T)
+        f = lqr.fisher_matrix(task, th, "trajectory")
+        ev = np.linalg.eigvalsh(neg_h)
+        evn = np.real(np.linalg.eigvals(np.linalg.solve(f, neg_h)))
+        out[label] = {"kappa_H": float(ev.max() / ev.min()) if ev.min() > 0 else np.inf,
+                      "kappa_F": float(np.linalg.cond(f)),
+                      "kappa_FinvH": float(evn.max() / evn.min()) if evn.min() > 0 else np.inf}
+    return out
+
+
+def tuned_at_edge(grid: dict[str, Sequence], best: dict) -> list[str]:
+    """The hyper-parameters whose tuned value is the smallest or largest of a grid with ≥ 2 values (the
+    grid should then be widened)."""
+    return [k for k, v in grid.items() if len(v) >= 2 and best.get(k) in (min(v), max(v))]
+
+
+def verdict(results: dict[str, dict[str, "MethodResult"]]) -> dict:
+    """The numbers the comparison's verdict quotes, per task key (``{key: {method: MethodResult}}``):
+    per method the seeds that reached the target, the median and IQR of the budget to reach it and of
+    the final score; per pair (NPG or eNAC against vanilla, FD, random search) the speed-up
+    :func:`speedup`; the best method of every task (fewest seeds missing, then the smallest median
+    budget, then the largest median final score). The benchmark prints it and notebook 08 quotes it: one function for both."""
+    out = {}
+    for key, res in results.items():
+        per = {}
+        for m, r in res.items():
+            reach, fin = quantiles(r.reached, [25, 50, 75]), quantiles(r.finals, [25, 50, 75])
+            per[m] = {"reached": int(np.isfinite(r.reached).sum()), "seeds": len(r.runs),
+                      "reach_q": [float(v) for v in reach], "final_q": [float(v) for v in fin],
+                      "fastest": float(np.min(r.reached))}
+        ups = {}
+        for fast in ("NPG", "eNAC"):
+            for slow in ("vanilla", "finite differences", "random search"):
+                if fast in res and slow in res:
+                    ratio, bound = speedup(res, slow, fast)
+                    ups[f"{slow}/{fast}"] = {"ratio": ratio, "lower_bound": bound}
+        best = min(per, key=lambda m: (-per[m]["reached"], per[m]["reach_q"][1], -per[m]["final_q"][1]))
+        out[key] = {"methods": per, "speedup": ups, "best": best}
+    return out
