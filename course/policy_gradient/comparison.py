@@ -30,6 +30,8 @@ interquartile bands) and :func:`summary_table` prints median, IQR and seeds.
 from __future__ import annotations
 
 import itertools
+import json
+import pathlib
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Literal, Sequence
@@ -62,6 +64,9 @@ __all__ = [
     "lqr_conditioning",
     "tuned_at_edge",
     "verdict",
+    "RESULTS_FILE",
+    "load_results",
+    "verdict_table",
 ]
 
 METHODS = ("finite differences", "vanilla", "NPG", "eNAC", "random search")
@@ -690,3 +695,34 @@ def verdict(results: dict[str, dict[str, "MethodResult"]]) -> dict:
         best = min(per, key=lambda m: (-per[m]["reached"], per[m]["reach_q"][1], -per[m]["final_q"][1]))
         out[key] = {"methods": per, "speedup": ups, "best": best}
     return out
+
+
+RESULTS_FILE = pathlib.Path(__file__).resolve().parents[1] / "data" / "policy_gradient_comparison.json"
+
+
+def load_results(path=RESULTS_FILE) -> tuple[dict, dict[str, dict[str, "MethodResult"]]]:
+    """The benchmark's results file (``benchmarks/policy_gradient_comparison.py --out``): ``(entries,
+    results)`` with ``entries[key]`` the task's JSON entry (protocol, facts) and ``results[key]`` its
+    ``{method: MethodResult}``, for :func:`verdict` and the plots of notebook 08."""
+    entries = json.loads(pathlib.Path(path).read_text())
+    return entries, {k: results_from_json(e) for k, e in entries.items()}
+
+
+def verdict_table(entries: dict, v: dict) -> str:
+    """The comparison table of every task in :func:`verdict` ``v`` (``entries``: the tasks' JSON entries
+    for names, targets and units): per method the seeds that reached the target and the budget to
+    reach it, median [IQR] (∞: the quartile's seed did not reach it), and the final score, median [IQR]."""
+    rows = []
+    for key, ver in v.items():
+        e = entries[key]
+        crit = "first evaluation" if e["criterion"] == "first" else f"held for {e['hold']:.0%} of the budget"
+        seeds = next(iter(e["methods"].values()))["protocol"].get("seeds", "?")
+        rows.append(f"{e['name']}: {e['score_name']} ≥ {e['target']:g} ({crit}); budget {e['budget']:.0f} {e['unit']}, "
+                    f"{e['batch']} roll-outs per iteration; seeds {seeds}; best: {ver['best']}")
+        rows.append(f"  {'method':<19} {'reached':>7}  {'to reach, median [IQR] (' + e['unit'] + ')':<34} {'final, median [IQR]'}")
+        for m, d in ver["methods"].items():
+            r, f = d["reach_q"], d["final_q"]
+            reach = f"{_fmt(r[1], '{:.4g}')} [{_fmt(r[0], '{:.4g}')}, {_fmt(r[2], '{:.4g}')}]"
+            rows.append(f"  {m:<19} {d['reached']:>3}/{d['seeds']:<3}  {reach:<34} "
+                        f"{_fmt(f[1], '{:.3g}')} [{_fmt(f[0], '{:.3g}')}, {_fmt(f[2], '{:.3g}')}]")
+    return "\n".join(rows)

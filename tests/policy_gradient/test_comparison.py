@@ -118,3 +118,40 @@ def test_fd_needs_a_batch_of_2k(small):
     tiny = dataclasses.replace(small, batch=3)
     with pytest.raises(ValueError, match="too small"):
         C.run_method(tiny, "finite differences", HYPERS["finite differences"], 0)
+
+
+def test_results_file_round_trip_and_verdict(small, tmp_path):
+    import json
+
+    res = C.compare(small, seeds=[0, 1, 2], hypers=HYPERS, n_points=9)
+    entry = C.results_to_json(small, res, {"seeds": [0, 1, 2]})
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps({"small": entry}))
+    entries, back = C.load_results(path)
+    for m, r in res.items():
+        b = back["small"][m]
+        np.testing.assert_array_equal(b.curves, r.curves)      # ±∞ scores survive JSON (as strings)
+        np.testing.assert_array_equal(b.grid, r.grid)
+        np.testing.assert_array_equal(b.reached, r.reached)
+        assert b.hyper == r.hyper and b.seeds == r.seeds
+    v, w = C.verdict({"small": res}), C.verdict(back)
+    assert json.dumps(v, default=str) == json.dumps(w, default=str)
+    d = C.verdict({"small": res})["small"]
+    for m, r in res.items():
+        assert d["methods"][m]["reached"] == int(np.isfinite(r.reached).sum())
+        assert d["methods"][m]["final_q"][1] == pytest.approx(np.median(r.finals))
+    ranked = sorted(res, key=lambda m: (-d["methods"][m]["reached"], d["methods"][m]["reach_q"][1], -d["methods"][m]["final_q"][1]))
+    assert d["best"] == ranked[0]
+    assert d["speedup"]["vanilla/NPG"]["ratio"] == C.speedup(res, "vanilla", "NPG")[0] or np.isnan(d["speedup"]["vanilla/NPG"]["ratio"])
+    table = C.verdict_table(entries, C.verdict(back))
+    assert all(m in table for m in C.METHODS) and "seeds [0, 1, 2]" in table
+
+
+def test_tuned_at_edge():
+    assert C.tuned_at_edge({"alpha": [0.1, 0.3, 1.0], "scale": [0.2]}, {"alpha": 0.3, "scale": 0.2}) == []
+    assert C.tuned_at_edge({"alpha": [0.1, 0.3, 1.0]}, {"alpha": 1.0}) == ["alpha"]
+
+
+def test_lqr_conditioning_the_natural_gradient_sees_a_better_conditioned_curvature_at_the_optimum():
+    c = C.lqr_conditioning(lqr.default_lqr())
+    assert c["theta_star"]["kappa_FinvH"] < c["theta_star"]["kappa_H"] and c["theta0"]["kappa_H"] > 1
