@@ -8,9 +8,14 @@ sampled Fisher) and episodic Natural Actor-Critic (eNAC), with basic random sear
 2018, V1) as the sanity baseline, on the same policy, baseline, batch, budget and evaluation per task
 (course.policy_gradient.comparison says exactly what is shared). For every task and method the step
 size (and FD's perturbation size, random search's exploration) is chosen from the grid below by
-``comparison.tune`` on the tuning seeds 100 and 101; the table reports seeds 0-9 (disjoint). The grids
-were centred by hand from earlier runs on the tuning seeds only (on the LQR with steps 1.5-2x apart
-around the best, the same resolution for vanilla, NPG and eNAC; a factor ~3 elsewhere).
+``comparison.tune`` on the tuning seed 100 (one seed: the whole benchmark must fit in about an hour of
+a shared machine); the table reports seeds 0-9 (disjoint). The grids were centred by hand from earlier
+runs on tuning seeds only (three values, the same resolution for vanilla, NPG and eNAC; 2 × 2 with
+the perturbation size for FD and random search).
+
+``--out FILE`` writes every run (curves, budget to reach, tuned hyper-parameters, grids, seeds, the
+command) to FILE; notebook 08 §7 reads course/data/policy_gradient_comparison.json and quotes
+``comparison.verdict`` of it, the function whose output this script prints as VERDICT.
 
 Prints, per task, the table (seeds that reached the target; budget to reach it, median [IQR]; final
 score, median [IQR]; the hyper-parameters tuning chose), the tuning grid's scores, and at the end the
@@ -32,7 +37,7 @@ import numpy as np
 from course.policy_gradient import comparison as C
 from course.policy_gradient import lqr
 
-TUNING_SEEDS = (100, 101)
+TUNING_SEEDS = (100,)
 SEEDS = tuple(range(10))
 
 
@@ -40,33 +45,36 @@ def _grid(steps, key="alpha", **fixed):
     return {key: list(steps), **{k: list(v) for k, v in fixed.items()}}
 
 
-# task key -> (task factory, grids per method); step sizes log-spaced by ~3 or √10.
+# task key -> (task factory, grids per method). Budgets and grids are sized so that the whole benchmark
+# (5 tasks × 5 methods × (2 tuning + 10 reported seeds)) runs in about an hour on a shared 2-core machine:
+# three step sizes (2 × 2 with the perturbation size for FD and random search), centred from earlier
+# runs on the tuning seeds; a tuned value at a grid's edge is printed as a WARNING.
 TASKS = {
-    "well": (lambda q: C.lqr_task(lqr.default_lqr(), n_iterations=150 if q else 300, eval_every=1),
-             {"finite differences": _grid([1e-3, 3e-3, 1e-2], scale=[0.1, 0.3]),
-              "vanilla": _grid([0.01, 0.02, 0.03, 0.05, 0.07]),
-              "NPG": _grid([0.005, 0.01, 0.02, 0.03, 0.05], key="epsilon"),
-              "eNAC": _grid([0.005, 0.01, 0.02, 0.03, 0.05], key="epsilon"),
-              "random search": _grid([0.03, 0.1, 0.3], exploration=[0.1, 0.3])}),
-    "ill": (lambda q: C.lqr_task(lqr.ill_conditioned_lqr(), n_iterations=250 if q else 500, eval_every=5),
-            {"finite differences": _grid([1e-5, 3e-5, 1e-4], scale=[0.005, 0.05]),
-             "vanilla": _grid([1e-5, 2e-5, 3e-5, 5e-5, 7e-5]),
-             "NPG": _grid([0.005, 0.01, 0.02, 0.03, 0.05], key="epsilon"),
-             "eNAC": _grid([0.005, 0.01, 0.02, 0.03, 0.05], key="epsilon"),
-             "random search": _grid([1e-2, 3e-2, 1e-1], exploration=[0.05, 0.2])}),
-    "cartpole": (lambda q: C.cartpole_task(max_env_steps=15_000 if q else 30_000),
-                 {"finite differences": _grid([3e-4, 1e-3, 3e-3], scale=[0.3, 1.0]),
-                  "vanilla": _grid([3e-3, 1e-2, 3e-2, 1e-1]),
-                  "NPG": _grid([3e-3, 1e-2, 3e-2, 1e-1], key="epsilon"),
-                  "eNAC": _grid([3e-3, 1e-2, 3e-2, 1e-1], key="epsilon"),
-                  "random search": _grid([0.03, 0.1, 0.3], exploration=[0.1, 0.3])}),
-    "swingup": (lambda q: C.swing_up_task(n_iterations=20 if q else 40),
+    "well": (lambda q: C.lqr_task(lqr.default_lqr(), n_iterations=60 if q else 150, eval_every=1),
+             {"finite differences": _grid([3e-3, 1e-2], scale=[0.1, 0.3]),
+              "vanilla": _grid([0.02, 0.03, 0.05]),
+              "NPG": _grid([0.01, 0.02, 0.04], key="epsilon"),
+              "eNAC": _grid([0.01, 0.02, 0.04], key="epsilon"),
+              "random search": _grid([0.1, 0.3], exploration=[0.1, 0.3])}),
+    "ill": (lambda q: C.lqr_task(lqr.ill_conditioned_lqr(), n_iterations=100 if q else 250, eval_every=5),
+            {"finite differences": _grid([1e-5, 3e-5], scale=[0.005, 0.05]),
+             "vanilla": _grid([5e-5, 1e-4, 2e-4]),
+             "NPG": _grid([0.01, 0.02, 0.04], key="epsilon"),
+             "eNAC": _grid([0.01, 0.02, 0.04], key="epsilon"),
+             "random search": _grid([1e-2, 3e-2], exploration=[0.05, 0.2])}),
+    "cartpole": (lambda q: C.cartpole_task(max_env_steps=8_000 if q else 15_000),
+                 {"finite differences": _grid([3e-3, 1e-2], scale=[0.3, 1.0]),
+                  "vanilla": _grid([1.0, 3.0, 10.0]),
+                  "NPG": _grid([0.03, 0.1, 0.3], key="epsilon"),
+                  "eNAC": _grid([0.03, 0.1, 0.3], key="epsilon"),
+                  "random search": _grid([0.1, 0.3], exploration=[0.3, 1.0])}),
+    "swingup": (lambda q: C.swing_up_task(n_iterations=10 if q else 20),
                 {"finite differences": _grid([3e-3, 3e-2], scale=[0.3, 1.0]),
                  "vanilla": _grid([1e-2, 3e-2, 1e-1]),
                  "NPG": _grid([1.0, 3.0, 10.0], key="epsilon"),
                  "eNAC": _grid([1.0, 3.0, 10.0], key="epsilon"),
                  "random search": _grid([0.3, 1.0], exploration=[0.3, 1.0])}),
-    "throw": (lambda q: C.throw_task(n_iterations=8 if q else 15, eval_every=2 if q else 3),
+    "throw": (lambda q: C.throw_task(n_iterations=4 if q else 8, eval_every=2),
               {"finite differences": _grid([3e-3, 3e-2], scale=[0.05, 0.2]),
                "vanilla": _grid([0.01, 0.03, 0.1]),
                "NPG": _grid([0.1, 0.3, 1.0], key="epsilon"),
@@ -154,6 +162,8 @@ def extras(key: str, task: C.ComparisonTask) -> dict:
 def verdict(tasks: dict, results: dict, seeds, facts: dict) -> None:
     """Prints ``comparison.verdict(results)`` — the function notebook 08 calls on the results file."""
     v = C.verdict(results)
+    entries = {k: C.results_to_json(tasks[k], results[k], {"seeds": list(seeds)}) for k in results}
+    print("\nTABLE (comparison.verdict_table, as notebook 08 prints it)\n" + C.verdict_table(entries, v))
     print("\nVERDICT (comparison.verdict; the numbers notebook 08 quotes; seeds " + f"{list(seeds)}, tuning seeds {list(TUNING_SEEDS)})")
     for key, entry in v.items():
         task = tasks[key]

@@ -5,13 +5,22 @@ no recorded claim goes untested."""
 
 from __future__ import annotations
 
+import importlib.util
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.special
 
 from course.claims import claims_of
+from course.policy_gradient import comparison as C
 from course.policy_gradient import lqr
+from course.policy_gradient.finite_differences import central_differences
 from course.policy_gradient.policies import LogisticPolicy
+
+ROOT = Path(__file__).resolve().parents[2]
 
 LECTURE = "notebooks/08_natural_gradient.ipynb"
 SOLUTION = "solutions/08_natural_gradient.ipynb"
@@ -182,6 +191,184 @@ def test_the_critic_not_the_regression_makes_enac_accurate(lecture):
     assert lecture["enac_constant_rms_1000"] > lecture["npg_rms_1000"]   # "worse than F̂⁻¹ĝ" without the critic
 
 
+# -- §7 the comparison (the benchmark's results file) ---------------------------------------------------------
+ORDER = ("well", "ill", "cartpole", "swingup", "throw")   # the benchmark's tasks; the file holds those it has run
+
+
+@pytest.fixture(scope="module")
+def stored():
+    return json.loads(C.RESULTS_FILE.read_text())
+
+
+def _benchmark():
+    spec = importlib.util.spec_from_file_location("pg_comparison_benchmark", ROOT / "benchmarks" / "policy_gradient_comparison.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _reached_by_hand(entry, run):
+    """The reach criterion from the raw scores, written again: "first" — the first evaluation ≥ target
+    within the budget; "hold" — the first evaluation from which every evaluation in the next hold × budget
+    stays ≥ target, the window ending within the run."""
+    steps, scores = np.array(run["env_steps"], dtype=float), np.array(run["scores"], dtype=float)
+    budget = entry["budget"] * (entry["rollout_steps"] or 1)
+    ok = scores >= entry["target"]
+    if entry["criterion"] == "first":
+        hits = [s for s, good in zip(steps, ok) if good and s <= budget]
+        return hits[0] if hits else None
+    window = entry["hold"] * budget
+    for i in range(len(steps)):
+        if ok[i] and steps[i] + window <= steps[-1] + 1e-9 and all(ok[j] for j in range(len(steps)) if steps[i] <= steps[j] <= steps[i] + window):
+            return steps[i]
+    return None
+
+
+def test_the_comparison_protocol_is_fair(lecture, stored):
+    assert {"well", "ill", "cartpole", "swingup"} <= set(stored) <= set(ORDER)
+    for key, entry in stored.items():
+        seeds = None
+        for m, d in entry["methods"].items():
+            p = d["protocol"]
+            assert not p["quick"] and len(p["seeds"]) >= 10 and not set(p["seeds"]) & set(p["tuning_seeds"]), (key, m)
+            assert [r["seed"] for r in d["runs"]] == p["seeds"]
+            seeds = seeds or p["seeds"]
+            assert p["seeds"] == seeds                                   # every method on the same seeds
+            assert d["hyper"] in [t["hyper"] for t in d["tuning"]]       # the tuned value comes from the grid
+            grid = p["grids"][m]                                         # the edge list the notebook's caveat quotes
+            at_edge = any(len(v) > 1 and d["hyper"][h] in (min(v), max(v)) for h, v in grid.items())
+            assert ([key, m] in lecture["cmp_tuned_at_edge"]) == at_edge, (key, m)
+        # vanilla's step, on which the LQR verdicts rest, is inside its grid
+        if key in ("well", "ill"):
+            assert [key, "vanilla"] not in lecture["cmp_tuned_at_edge"]
+        assert set(entry["methods"]) == set(C.METHODS)
+
+
+@pytest.mark.parametrize("key, method, seed", [("ill", "NPG", 3), ("well", "vanilla", 0), ("swingup", "vanilla", 1)])
+def test_stored_runs_reproduce_exactly(stored, key, method, seed):
+    """Determinism is the provenance: the stored curve is what comparison.run_method gives today."""
+    make, _ = _benchmark().TASKS[key]
+    d = stored[key]["methods"][method]
+    run = C.run_method(make(False), method, d["hyper"], seed)
+    ref = next(r for r in d["runs"] if r["seed"] == seed)
+    np.testing.assert_array_equal(run.env_steps, np.array(ref["env_steps"], dtype=float))
+    np.testing.assert_array_equal(run.scores, np.array(ref["scores"], dtype=float))
+
+
+def test_the_verdict_counts_and_medians(lecture, stored):
+    assert set(lecture["cmp_reached"]) == set(stored)
+    for key in lecture["cmp_reached"]:
+        entry = stored[key]
+        for m, d in entry["methods"].items():
+            reached = [_reached_by_hand(entry, r) for r in d["runs"]]
+            assert reached == [r["reached"] for r in d["runs"]]
+            n = sum(r is not None for r in reached)
+            assert lecture["cmp_reached"][key][m] == n
+            units = np.array([np.inf if r is None else r / (entry["rollout_steps"] or 1) for r in reached])
+            med = float(np.median(units))                                 # ∞ when a middle seed did not reach it
+            assert lecture["cmp_reach_median"][key][m] == (med if np.isinf(med) else pytest.approx(med, rel=1e-12))
+    assert lecture["cmp_seeds"] == list(range(10)) and lecture["cmp_tuning_seeds"] == [100]
+
+
+def test_the_lqr_condition_numbers(lecture):
+    # independent: the Hessian by central differences of the closed-form gradient (the library's helper),
+    # the generalised eigenvalues of (-∇²J, F) by scipy
+    for key, task in (("well", lqr.default_lqr()), ("ill", lqr.ill_conditioned_lqr())):
+        if key not in lecture["cmp_kappa"]:
+            continue
+        th = np.zeros(2)
+        H = central_differences(lambda t: lqr.return_gradient(task, t), th, 1e-6)
+        H = -0.5 * (H + H.T)
+        ev = np.linalg.eigvalsh(H)
+        gev = scipy.linalg.eigh(H, lqr.fisher_matrix(task, th, "trajectory"), eigvals_only=True)
+        assert lecture["cmp_kappa"][key]["H"] == pytest.approx(ev[-1] / ev[0], rel=1e-4)
+        assert lecture["cmp_kappa"][key]["FinvH"] == pytest.approx(gev[-1] / gev[0], rel=1e-4)
+
+
+def test_the_swing_up_is_learned_by_at_least_eight_seeds_of_one_method(lecture, stored):
+    best, n = lecture["cmp_swingup_best"]
+    assert n >= 8 and n == max(lecture["cmp_reached"]["swingup"].values())
+    assert lecture["cmp_reached"]["swingup"][best] == n
+    assert stored["swingup"]["target"] == lecture["cmp_swingup_target"] == 0.9
+    r = lecture["cmp_reached"]["swingup"]
+    assert min(r["finite differences"], r["random search"], r["vanilla"]) >= 8   # "by FD, random search and vanilla alike"
+    assert r["NPG"] < n and r["eNAC"] == 0                                       # "NPG on fewer seeds and eNAC on none"
+    # eNAC's unknowns: K = 3 weights, J, and the critic [x₀, x₀²] on the 3 observations; 12 roll-outs per iteration
+    import gymnasium as gym
+    import course.policy_gradient.envs as course_envs
+    gym.register_envs(course_envs)
+    n_obs = gym.make("course/PendulumSwingUp-v0").observation_space.shape[0]
+    assert lecture["cmp_swingup_enac_unknowns"] == [3 + 1 + 2 * n_obs, 12]
+    assert lecture["cmp_swingup_enac_unknowns"][0] > 0.75 * lecture["cmp_swingup_enac_unknowns"][1]   # "nearly as many"
+
+
+def test_the_lqr_speedups_from_the_raw_runs(lecture, stored):
+    for key in lecture["cmp_speedup"]:
+        entry = stored[key]
+        med = {m: float(np.median([np.inf if r["reached"] is None else r["reached"] / entry["rollout_steps"] for r in d["runs"]]))
+               for m, d in entry["methods"].items()}
+        for pair, ratio in lecture["cmp_speedup"][key].items():
+            slow, fast = pair.split("/")
+            if np.isinf(med[fast]):
+                assert np.isnan(ratio)
+            else:  # a slow median that never reached is replaced by the budget (a lower bound)
+                expect = (entry["budget"] if np.isinf(med[slow]) else med[slow]) / med[fast]
+                assert ratio == pytest.approx(expect, rel=1e-9)
+
+
+def test_the_lqr_final_gaps_from_the_raw_runs(lecture, stored):
+    for key, row in lecture["cmp_final_gap"].items():
+        for m, gap in row.items():
+            finals = [-float(r["scores"][-1]) for r in stored[key]["methods"][m]["runs"]]
+            assert gap == pytest.approx(float(np.median(finals)), rel=1e-12) if np.isfinite(gap) else np.isinf(np.median(finals))
+
+
+def test_the_natural_gradients_curvature_does_not_see_the_rescaling(lecture):
+    k = lecture["cmp_kappa"]
+    assert k["ill"]["FinvH"] == pytest.approx(k["well"]["FinvH"], rel=1e-3)   # invariance: F and ∇²J pick up the same S
+    assert k["ill"]["H"] > 100 * k["ill"]["FinvH"] and k["ill"]["H"] > 100 * k["well"]["H"]
+
+
+def test_on_the_ill_conditioned_lqr_only_the_natural_gradient_reaches_the_gap(lecture, stored):
+    r = lecture["cmp_reached"]["ill"]
+    assert r["NPG"] >= 6 and r["eNAC"] >= 6                                    # "only NPG and eNAC reach it" (most seeds)
+    assert r["vanilla"] == r["finite differences"] == r["random search"] == 0
+    gap = lecture["cmp_final_gap"]["ill"]["vanilla"]
+    assert 0.01 < gap < 1                                                      # stalled above 1 %, not diverged
+    assert all(np.isfinite(float(x["scores"][-1])) for x in stored["ill"]["methods"]["vanilla"]["runs"])
+    # the stability limit: the tuned α is the largest of the grid that does not diverge; twice it diverges
+    table = {a: float(f) for a, f in lecture["cmp_ill_vanilla_tuning"]}
+    alpha = stored["ill"]["methods"]["vanilla"]["hyper"]["alpha"]
+    assert np.isfinite(table[alpha]) and table[2 * alpha] == -np.inf
+    assert lecture["cmp_speedup"]["ill"]["vanilla/NPG"] == pytest.approx(stored["ill"]["budget"] / lecture["cmp_reach_median"]["ill"]["NPG"])
+
+
+def test_on_the_well_conditioned_lqr_vanilla_is_at_least_as_good(lecture):
+    k, r, med, gap = lecture["cmp_kappa"]["well"], lecture["cmp_reached"]["well"], lecture["cmp_reach_median"]["well"], lecture["cmp_final_gap"]
+    assert k["H"] == pytest.approx(k["FinvH"], rel=0.05)                      # "nearly equal": nothing to correct
+    assert r["vanilla"] == 10 and r["NPG"] < 10 and r["eNAC"] < 10            # every seed; the natural ones on fewer
+    assert med["vanilla"] < med["NPG"] and med["vanilla"] < med["eNAC"]       # and later
+    for key in ("well", "ill"):                                              # FD and random search: no seed, above 1 %
+        assert lecture["cmp_reached"][key]["finite differences"] == lecture["cmp_reached"][key]["random search"] == 0
+        assert gap[key]["finite differences"] > 0.01 and gap[key]["random search"] > 0.01
+
+
+def test_the_cartpole_guess_rate_reproduces(lecture):
+    # the same 100 random gains, evaluated again on CartPole's 100 fixed greedy episodes
+    task = C.cartpole_task()
+    guesses = np.random.default_rng(7).standard_normal((100, task.policy.n_params))
+    rate = np.mean([task.evaluate(th) >= 475 for th in guesses])
+    assert lecture["cmp_cartpole_guess_rate"] == rate == 0.0                   # "no random gain solves it outright"
+
+
+def test_on_cartpole_random_search_is_as_good_as_anything(lecture):
+    r, med = lecture["cmp_reached"]["cartpole"], lecture["cmp_reach_median"]["cartpole"]
+    assert r["random search"] >= 8 and med["random search"] == min(med.values())   # nearly every seed, smallest median
+    assert r["finite differences"] == 10                                           # every seed
+    assert 4 <= r["NPG"] <= 6 and r["vanilla"] <= 2 and r["eNAC"] <= 2             # about half; hardly any
+    assert r["NPG"] > r["vanilla"]                                                  # "more seeds than vanilla"
+
+
 def test_every_lecture_claim_is_tested(lecture):
     tested = {
         "kl_ratio_small", "kl_ratio_large", "kl_error_order", "kl_cubic_measured", "kl_cubic_predicted",
@@ -194,7 +381,12 @@ def test_every_lecture_claim_is_tested(lecture):
         "loop_vs_library", "enac_hand_vs_library", "enac_normal_equations", "enac_direction_1000",
         "enac_rel_error_1000", "enac_roll_outs", "enac_critic_rms", "enac_critic_worst_1000", "enac_critic_slope",
         "enac_constant_rms_1000", "npg_rms_1000",
+        "cmp_seeds", "cmp_tuning_seeds", "cmp_reached", "cmp_reach_median", "cmp_speedup", "cmp_kappa", "cmp_final_gap", "cmp_ill_vanilla_tuning", "cmp_tuned_at_edge",
     }
+    if "cartpole" in lecture["cmp_reached"]:
+        tested |= {"cmp_cartpole_guess_rate"}
+    if "swingup" in lecture["cmp_reached"]:
+        tested |= {"cmp_swingup_target", "cmp_swingup_best", "cmp_swingup_enac_unknowns"}
     assert set(lecture) == tested
 
 
