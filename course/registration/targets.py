@@ -172,19 +172,28 @@ class SurfaceTarget(Target):
         return corr.normal if corr.normal is not None else self.surface.closest_point(frame.to_world(corr.x)).normal
 
 
-@dataclass(frozen=True)
+@dataclass
 class NearestState:
     """What :meth:`PointCloudTarget.nearest` keeps between calls for the same source points: the
     position ``reference`` (n, 3) at which each point was last queried, the indices ``candidates``
     (n, K) of its K nearest target points then (m where fewer lay within the query bound), and a radius
     ``clear`` (n,): every other target point lies at least that far from the reference (−inf: no
     certificate, the row was queried for its nearest point only); ``margin2`` (n,) the squared
-    distance a point may move with its nearest candidate unchanged."""
+    distance a point may move with its nearest candidate unchanged; ``sample`` and ``step2`` the positions of every 16th point at the last call and their
+    median squared move then (NaN before a second call), from which the next move is predicted.
+
+    Every row is a fact about the target at the row's reference position, whichever call wrote it, so
+    the arrays are updated in place (a state handed to a line-search trial stays valid for the loop)."""
 
     reference: np.ndarray
     candidates: np.ndarray
     clear: np.ndarray
     margin2: np.ndarray
+    sample: np.ndarray
+    step2: float = np.nan
+
+
+SAMPLE_EVERY = 16  # NearestState.sample: the rows whose moves predict the next one
 
 
 def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
@@ -291,60 +300,81 @@ class PointCloudTarget(Target):
         """The index of the exact nearest target point of each x_i, or m where certainly no target point
         lies within ``max_distance`` (an index < m may still lie farther: callers compare the distance).
 
-        While the points move by more than the target's spacing (the first iterations from a far start),
-        certificates would not hold at the next call: they are queried for their nearest point only,
-        within ``max_distance``, as Open3D does; once they move less, for K candidates."""
+        Points that must be queried again are queried for K candidates (a certificate for later calls)
+        only when the move predicted for the next call, this call's median move times its ratio to the
+        previous call's, is below the target's spacing; before that (the first iterations from a far
+        start, when certificates would not hold at the next call) for their nearest point only, within
+        ``max_distance``, as Open3D does. Gauss–Newton's moves shrink fast: predicting them saves the
+        query that waited for a move below the spacing."""
         m = len(self.points)
         if not self.cache_neighbours:
             return self._query(x, 1, max_distance)[1][:, 0], None
         if state is None or len(state.reference) != len(x):
-            idx, state = self._requery(x, np.arange(len(x)), None, max_distance, certify=False)
+            n, K = len(x), self._k_candidates
+            state = NearestState(x.copy(), np.full((n, K), m), np.full(n, -np.inf), np.full(n, -1.0),
+                                 x[::SAMPLE_EVERY].copy())
+            idx = self._requery(x, np.arange(n), state, max_distance, np.zeros(n, bool))
             return idx, state
+        sample = x[::SAMPLE_EVERY]
+        step = sample - state.sample
+        step2 = float(np.median(np.einsum("ij,ij->i", step, step)))
+        predicted2 = step2 * min(1.0, step2 / state.step2) if state.step2 > 0 else step2
+        state.sample[...], state.step2 = sample, step2
         moved = x - state.reference
         delta2 = np.einsum("ij,ij->i", moved, moved)
         idx = state.candidates[:, 0].copy()
         check = np.flatnonzero(~(delta2 < state.margin2))  # the others kept their nearest candidate
         if not check.size:
             return idx, state
-        usable = np.isfinite(state.clear[check])  # rows queried with K candidates
+        usable = np.isfinite(np.take(state.clear, check))  # rows queried with K candidates
         cert, rest = check[usable], check[~usable]
         if cert.size:  # np.take rather than fancy indexing: ~3x faster on these row selections
             cand = np.take(state.candidates, cert, axis=0)
             diff = np.take(self._padded, cand, axis=0) - np.take(x, cert, axis=0)[:, None, :]
             dc = np.einsum("nkj,nkj->nk", diff, diff)
-            col = np.argmin(dc, axis=1)[:, None]
-            nearest = np.sqrt(np.take_along_axis(dc, col, axis=1)[:, 0])
+            col = np.argmin(dc, axis=1)
+            best = np.take(cand.ravel(), col + cand.shape[1] * np.arange(len(cert)))
+            nearest = np.sqrt(np.take(dc.ravel(), col + dc.shape[1] * np.arange(len(cert))))
             certain = np.take(state.clear, cert) - np.sqrt(np.take(delta2, cert))
             is_candidate = nearest <= certain
             none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
-            idx[cert] = np.where(is_candidate, np.take_along_axis(cand, col, axis=1)[:, 0], m)
+            idx[cert] = np.where(is_candidate, best, m)
             rest = np.concatenate([rest, cert[~(is_candidate | none_within)]])
         if rest.size:
-            certify = np.median(delta2) < self._spacing**2  # the points move less than the target's spacing
-            idx[rest], state = self._requery(x, rest, state, max_distance, certify)
+            certify = predicted2 < self._spacing**2  # moves below the target's spacing: candidates will serve
+            idx[rest] = self._requery(x, rest, state, max_distance, np.full(len(rest), certify))
         return idx, state
 
-    def _requery(self, x: np.ndarray, rows: np.ndarray, state: NearestState | None, max_distance: float,
-                 certify: bool) -> tuple[np.ndarray, NearestState]:
-        """KD-tree query of x[rows]: with ``certify`` for K candidates within twice ``max_distance``
-        (a certificate for later calls), else for the nearest point within ``max_distance`` (none: the
-        rows are queried again next time). Returns their nearest indices and the updated state."""
-        K = self._k_candidates
-        if certify:
-            bound = 2 * max_distance
-            d, j = self._query(np.take(x, rows, axis=0), K, bound)
-            clear = np.where(np.isfinite(d[:, -1]), d[:, -1], bound)
-            second = np.where(np.isfinite(d[:, 1]), d[:, 1], clear) if K > 1 else clear
-            margin2 = np.where(np.isfinite(d[:, 0]), (0.5 * (second - d[:, 0])) ** 2, -1.0)
-        else:
-            d, j = self._query(np.take(x, rows, axis=0), 1, max_distance)
-            j = np.hstack([j, np.full((len(rows), K - 1), len(self.points))])
-            clear, margin2 = np.full(len(rows), -np.inf), np.full(len(rows), -1.0)
-        if state is None:
-            return j[:, 0], NearestState(x.copy(), j, clear, margin2)
-        state = NearestState(*(a.copy() for a in (state.reference, state.candidates, state.clear, state.margin2)))
-        state.reference[rows], state.candidates[rows], state.clear[rows], state.margin2[rows] = x[rows], j, clear, margin2
-        return j[:, 0], state
+    def _requery(self, x: np.ndarray, rows: np.ndarray, state: NearestState, max_distance: float,
+                 certify: np.ndarray) -> np.ndarray:
+        """KD-tree query of x[rows]: those with ``certify`` for K candidates within twice
+        ``max_distance`` (a certificate for later calls), the others for the nearest point within
+        ``max_distance`` (none: the rows are queried again next time). Updates the state's rows in place
+        and returns their nearest indices."""
+        K, m = self._k_candidates, len(self.points)
+        out = np.empty(len(rows), dtype=np.intp)
+        for sel, k in ((np.flatnonzero(certify), K), (np.flatnonzero(~certify), 1)):
+            if not sel.size:
+                continue
+            r = np.take(rows, sel) if sel.size < len(rows) else rows
+            xr = np.take(x, r, axis=0)
+            if k == K:
+                bound = 2 * max_distance
+                d, j = self._query(xr, K, bound)
+                clear = np.where(np.isfinite(d[:, -1]), d[:, -1], bound)
+                second = np.where(np.isfinite(d[:, 1]), d[:, 1], clear) if K > 1 else clear
+                found = np.isfinite(d[:, 0])
+                margin2 = np.where(found, (0.5 * (second - d[:, 0])) ** 2, -1.0)
+            else:
+                d, j = self._query(xr, 1, max_distance)
+                clear, margin2 = -np.inf, -1.0
+            state.reference[r] = xr
+            state.candidates[r, :k] = j
+            if k < K:
+                state.candidates[r, k:] = m
+            state.clear[r], state.margin2[r] = clear, margin2
+            out[sel] = j[:, 0]
+        return out
 
     @property
     def _k_candidates(self) -> int:

@@ -101,3 +101,29 @@ def test_cached_candidates_are_exact_for_moves_of_every_size(m):
             found = np.isfinite(d_ref)
             assert np.array_equal(np.isfinite(d), found)
             assert np.array_equal(j[found], j_ref[found]) and np.allclose(d[found], d_ref[found], atol=1e-15)
+
+
+@pytest.mark.parametrize("method", ["gauss-newton", "icp", "sdm"])
+def test_registration_with_and_without_the_neighbour_cache_is_identical(method):
+    """The cache (predicted moves, in-place candidate updates) never changes a correspondence: the
+    whole run, pose by pose, equals the run that queries the KD-tree afresh at every iteration, and the
+    final correspondences equal a brute-force search."""
+    rng = np.random.default_rng(5)
+    S = Sphere(1.0)
+    pts = S.sample(3000, rng) * [1.0, 0.8, 0.6]
+    src = S.sample(800, rng) * [1.0, 0.8, 0.6] + 0.003 * rng.normal(size=(800, 3))
+    from course.registration.motion import random_transform, transform_points
+    src = transform_points(random_transform(rng, 8.0, 0.05), src)
+    from course.registration import register
+    from course.registration.estimation import estimate_normals, estimate_curvatures
+    normals = estimate_normals(pts, k=12)
+    est = estimate_curvatures(pts, normals, k=20)
+    runs = [register(src, PointCloudTarget(pts, normals, est.curvatures, est.directions, cache_neighbours=cache),
+                     method, max_iterations=25, tolerance=0.0, max_distance=0.1) for cache in (True, False)]
+    assert len(runs[0].history.transformation) == len(runs[1].history.transformation) == 26
+    for a, b in zip(runs[0].history.transformation, runs[1].history.transformation):
+        assert np.array_equal(a, b)
+    x = transform_points(runs[0].transformation, src)
+    brute = np.argmin(((x[:, None, :] - pts[None, :, :]) ** 2).sum(-1), axis=1)
+    c = find_correspondences(PointCloudTarget(pts), x, max_distance=0.1, need="points")
+    assert np.array_equal(c.target_index, brute[c.index])
