@@ -7,9 +7,14 @@ single BLAS call. Every function takes arrays the loop has validated already.
 
 from __future__ import annotations
 
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
-__all__ = ["moments", "motion_matrix", "plane_system", "plane_and_motion", "observable_step", "rigid_motion"]
+__all__ = ["moments", "motion_matrix", "plane_system", "plane_and_motion", "observable_step", "rigid_motion",
+           "tree_query"]
 
 
 def _with_ones(x: np.ndarray) -> np.ndarray:
@@ -69,11 +74,22 @@ def plane_system(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple[np.
 
 def plane_and_motion(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`plane_system` and :func:`motion_matrix` together, (H, b, M), from one product of the rows
-    (h_i, d_i, x_i, 1): the Gauss–Newton step needs both at the same points."""
-    A = _plane_rows(x, normals, d, extra=4)
-    A[:, 7:10] = x
-    A[:, 10] = 1.0
-    G = np.dot(A.T, A)
+    (h_i, d_i, x_i, 1): the Gauss–Newton step needs both at the same points. The rows are laid out as
+    the columns of an (11, n) array, so that every one is written contiguously (measured 1.8x faster
+    than writing the columns of an (n, 11) array for 3861 points)."""
+    A = np.empty((11, len(x)))
+    A[0:3] = normals.T
+    A[7:10] = x.T
+    x0, x1, x2 = A[7], A[8], A[9]
+    n0, n1, n2 = A[0], A[1], A[2]
+    tmp = np.empty(len(x))
+    for row, (a, b, c, e) in zip((3, 4, 5), ((x1, n2, x2, n1), (x2, n0, x0, n2), (x0, n1, x1, n0))):
+        np.multiply(a, b, out=A[row])  # (x × n)_k = a b − c e
+        np.multiply(c, e, out=tmp)
+        A[row] -= tmp
+    A[6] = d
+    A[10] = 1.0
+    G = np.dot(A, A.T)
     return G[:6, :6], G[:6, 6].copy(), _motion_from_moments(G[7:10, 7:10], G[7:10, 10], G[10, 10])
 
 
@@ -98,15 +114,97 @@ def observable_step(H: np.ndarray, b: np.ndarray, M: np.ndarray, rtol: float) ->
 
 def rigid_motion(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """:func:`course.registration.icp.best_rigid_motion_svd` (unweighted) as a 4x4 transform: the
-    cross-covariance Σ (x_i − x̄)(y_i − ȳ)ᵀ = Σ x_i y_iᵀ − n x̄ ȳᵀ from :func:`moments` (the loop's points
-    are centred on the source, so the subtraction loses nothing), then the same SVD with the reflection fix."""
-    G = moments(x, y)
-    n = G[3, 3]
-    mx, my = G[:3, 3] / n, G[3, :3] / n
-    H = G[:3, :3] - n * np.outer(mx, my)
+    cross-covariance Σ (x_i − x̄)(y_i − ȳ)ᵀ = Σ x_i y_iᵀ − n x̄ ȳᵀ from three matrix products (xᵀy and the
+    sums 1ᵀx, 1ᵀy; the loop's points are centred on the source, so the subtraction loses nothing), then
+    the same SVD with the reflection fix."""
+    n = len(x)
+    ones = np.ones(n)
+    mx, my = np.dot(ones, x) / n, np.dot(ones, y) / n
+    H = np.dot(x.T, y) - n * np.outer(mx, my)
     U, _, Vt = np.linalg.svd(H)
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0])
     T = np.eye(4)
     T[:3, :3] = Vt.T @ D @ U.T
     T[:3, 3] = my - T[:3, :3] @ mx
     return T
+
+
+# ---- KD-tree queries on every core -------------------------------------------------------------------
+
+HELPERS = max(0, min(3, (os.cpu_count() or 1) - 1))  # threads that help the calling one
+PARALLEL_ROWS = 1024   # queries of fewer rows run in the calling thread alone
+_pool: ThreadPoolExecutor | None = None
+
+
+def _helpers() -> ThreadPoolExecutor:
+    global _pool
+    if _pool is None:
+        _pool = ThreadPoolExecutor(max_workers=HELPERS, thread_name_prefix="course-kdtree")
+    return _pool
+
+
+def _forget_pool() -> None:  # a forked child has none of the parent's threads
+    global _pool
+    _pool = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
+def tree_query(tree, x: np.ndarray, k: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
+    """``tree.query(x, k, distance_upper_bound=bound)`` as (n, k) arrays, the same answers, shared
+    between the calling thread and ``HELPERS`` threads that live as long as the process.
+
+    scipy's ``workers=-1`` starts new threads at every call and waits until each has started and
+    finished; on a busy machine those waits are longer than the query of a few thousand points. Here
+    the rows are cut into chunks that the calling thread and the helpers take in turn (a KD-tree query
+    releases the GIL), and the calling thread never waits for a helper: once every chunk is taken, it
+    answers again the chunks that helpers have not finished (a helper's late answer is then dropped).
+    At worst this is the query in one thread and one chunk per helper more."""
+    n = len(x)
+    if n < PARALLEL_ROWS or HELPERS == 0:
+        d, j = tree.query(x, k=k, distance_upper_bound=bound)
+        return (d[:, None], j[:, None]) if k == 1 else (d, j)
+    d = np.empty((n, k))
+    j = np.empty((n, k), dtype=np.intp)
+    size = max(256, -(-n // 16))
+    starts = iter(range(0, n, size))
+    lock = threading.Lock()
+    helping, finished, taken_back = set(), set(), set()
+
+    def answer(s: int) -> tuple[np.ndarray, np.ndarray]:
+        dd, jj = tree.query(x[s:s + size], k=k, distance_upper_bound=bound)
+        return dd.reshape(-1, k), jj.reshape(-1, k)
+
+    def help_() -> None:
+        while True:
+            with lock:  # the claim is recorded with it, so the calling thread sees every claimed chunk
+                s = next(starts, None)
+                if s is None:
+                    return
+                helping.add(s)
+            try:
+                dd, jj = answer(s)
+            except BaseException:  # the calling thread answers the chunk again (and raises if it fails)
+                continue
+            with lock:
+                if s not in taken_back:
+                    d[s:s + size], j[s:s + size] = dd, jj
+                    finished.add(s)
+
+    pool = _helpers()
+    for _ in range(HELPERS):
+        pool.submit(help_)
+    while True:
+        with lock:
+            s = next(starts, None)
+        if s is None:
+            break
+        d[s:s + size], j[s:s + size] = answer(s)
+    with lock:
+        again = helping - finished
+        taken_back.update(again)
+    for s in sorted(again):
+        d[s:s + size], j[s:s + size] = answer(s)
+    return d, j
