@@ -14,7 +14,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 __all__ = ["moments", "motion_matrix", "plane_system", "plane_and_motion", "observable_step", "rigid_motion",
-           "tree_query"]
+           "observable_eigenvalues", "tree_query"]
 
 
 def _with_ones(x: np.ndarray) -> np.ndarray:
@@ -110,6 +110,14 @@ def observable_step(H: np.ndarray, b: np.ndarray, M: np.ndarray, rtol: float) ->
     coeff[keep] /= -lam[keep]
     coeff[~keep] = 0.0
     return V @ coeff
+
+
+def observable_eigenvalues(H: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """The generalised eigenvalues λ of H v = λ M v, ascending (those of ``solve_observable``), by the
+    Cholesky whitening of :func:`observable_step`."""
+    Li = np.linalg.inv(np.linalg.cholesky(M))
+    A = Li @ (0.5 * (H + H.T)) @ Li.T
+    return np.linalg.eigvalsh(0.5 * (A + A.T))
 
 
 def rigid_motion(x: np.ndarray, y: np.ndarray) -> np.ndarray:

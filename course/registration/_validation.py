@@ -120,13 +120,15 @@ def point_spread(points: np.ndarray, name: str) -> tuple[np.ndarray, float]:
     Both tests are relative (they do not change when the set is moved or scaled): the points coincide
     when their radius is at the round-off level of their coordinates, and they are collinear when the
     squared spread across the best-fit line is below :data:`SPREAD_TOLERANCE` of the squared radius."""
-    center = points.mean(axis=0)
+    n = len(points)
+    center = np.dot(np.ones(n), points) / n  # the mean (a matrix product: one pass over the points)
     xc = points - center
-    scale = float(np.sqrt(np.mean(np.einsum("ij,ij->i", xc, xc))))
-    magnitude = float(np.abs(points).max())
+    scatter = np.dot(xc.T, xc)               # Σ (p_i − p̄)(p_i − p̄)ᵀ
+    scale = float(np.sqrt(np.trace(scatter) / n))
+    magnitude = max(float(points.max()), -float(points.min()))  # max |p_ij|
     if not scale > 16 * np.finfo(float).eps * magnitude or scale == 0:
         raise ValueError(f"{name}: all {len(points)} points coincide (to round-off); a rigid motion is not determined")
-    lam = np.linalg.eigvalsh(xc.T @ xc / (len(points) * scale**2))  # ascending, sum 1
+    lam = np.linalg.eigvalsh(scatter / (n * scale**2))  # ascending, sum 1
     across = float(lam[0] + lam[1])
     if not across >= SPREAD_TOLERANCE:
         raise ValueError(

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _fast
 from ._validation import as_count, as_points, as_real, as_transform
 from .gradient import motion_matrix
 from .icp import plane_matrix
@@ -245,6 +246,13 @@ def _warn_unobservable(corr: Correspondences, target: Target, frame: Frame, rank
     :class:`UnobservableMotionWarning`. Skipped for point clouds without normals at hand."""
     normals = target.normals_at(corr, frame)
     if normals is None:
+        return []
+    H, _, M = _fast.plane_and_motion(corr.x, normals, np.zeros(len(corr.x)))
+    try:
+        lam = _fast.observable_eigenvalues(H, M)
+    except np.linalg.LinAlgError:  # M not positive definite: let solve_observable answer
+        lam = np.full(6, np.nan)
+    if lam[0] > 4 * rank_tolerance * lam[-1]:  # clearly observable: no need for the formula functions below
         return []
     null = solve_observable(plane_matrix(corr.x, normals), np.zeros(6), motion_matrix(corr.x), rank_tolerance).null_space
     if not null.shape[1]:

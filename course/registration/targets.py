@@ -256,7 +256,7 @@ class PointCloudTarget(Target):
         # 211 ms), and 1.9x faster to build; queries near convergence are about as fast.
         self._tree = cKDTree(self.points, leafsize=32, balanced_tree=False, compact_nodes=False)
         self._padded = np.vstack([self.points, np.full((1, 3), np.inf)])  # index m: "no point"
-        sample = self.points[:: max(1, m // 256)]
+        sample = self.points[:: max(1, m // 64)]
         self._spacing = float(np.median(self._tree.query(sample, k=2)[0][:, 1]))  # typical point spacing
 
     def __len__(self) -> int:
@@ -313,7 +313,7 @@ class PointCloudTarget(Target):
             n, K = len(x), self._k_candidates
             state = NearestState(x.copy(), np.full((n, K), m), np.full(n, -np.inf), np.full(n, -1.0),
                                  x[::SAMPLE_EVERY].copy())
-            idx = self._requery(x, np.arange(n), state, max_distance, np.zeros(n, bool))
+            idx = self._requery(x, np.arange(n), state, max_distance, 1)
             return idx, state
         sample = x[::SAMPLE_EVERY]
         step = sample - state.sample
@@ -341,40 +341,34 @@ class PointCloudTarget(Target):
             idx[cert] = np.where(is_candidate, best, m)
             rest = np.concatenate([rest, cert[~(is_candidate | none_within)]])
         if rest.size:
-            certify = predicted2 < self._spacing**2  # moves below the target's spacing: candidates will serve
-            idx[rest] = self._requery(x, rest, state, max_distance, np.full(len(rest), certify))
+            # moves above the target's spacing: no certificate would hold at the next call
+            k = self._k_candidates if predicted2 < self._spacing**2 else 1
+            idx[rest] = self._requery(x, rest, state, max_distance, k)
         return idx, state
 
     def _requery(self, x: np.ndarray, rows: np.ndarray, state: NearestState, max_distance: float,
-                 certify: np.ndarray) -> np.ndarray:
-        """KD-tree query of x[rows]: those with ``certify`` for K candidates within twice
-        ``max_distance`` (a certificate for later calls), the others for the nearest point within
-        ``max_distance`` (none: the rows are queried again next time). Updates the state's rows in place
-        and returns their nearest indices."""
-        K, m = self._k_candidates, len(self.points)
-        out = np.empty(len(rows), dtype=np.intp)
-        for sel, k in ((np.flatnonzero(certify), K), (np.flatnonzero(~certify), 1)):
-            if not sel.size:
-                continue
-            r = np.take(rows, sel) if sel.size < len(rows) else rows
-            xr = np.take(x, r, axis=0)
-            if k == K:
-                bound = 2 * max_distance
-                d, j = self._query(xr, K, bound)
-                clear = np.where(np.isfinite(d[:, -1]), d[:, -1], bound)
-                second = np.where(np.isfinite(d[:, 1]), d[:, 1], clear) if K > 1 else clear
-                found = np.isfinite(d[:, 0])
-                margin2 = np.where(found, (0.5 * (second - d[:, 0])) ** 2, -1.0)
-            else:
-                d, j = self._query(xr, 1, max_distance)
-                clear, margin2 = -np.inf, -1.0
-            state.reference[r] = xr
-            state.candidates[r, :k] = j
-            if k < K:
-                state.candidates[r, k:] = m
-            state.clear[r], state.margin2[r] = clear, margin2
-            out[sel] = j[:, 0]
-        return out
+                 k: int) -> np.ndarray:
+        """KD-tree query of x[rows]: with k > 1 for k candidates within twice ``max_distance`` (a
+        certificate for later calls), with k = 1 for the nearest point within ``max_distance`` (no
+        certificate: the rows are queried again next time). Updates the state's rows in place and
+        returns their nearest indices."""
+        xr = np.take(x, rows, axis=0)
+        if k > 1:
+            bound = 2 * max_distance
+            d, j = self._query(xr, k, bound)
+            clear = np.where(np.isfinite(d[:, -1]), d[:, -1], bound)
+            second = np.where(np.isfinite(d[:, 1]), d[:, 1], clear)
+            found = np.isfinite(d[:, 0])
+            margin2 = np.where(found, (0.5 * (second - d[:, 0])) ** 2, -1.0)
+        else:
+            d, j = self._query(xr, 1, max_distance)
+            clear, margin2 = -np.inf, -1.0
+        state.reference[rows] = xr
+        state.candidates[rows, :k] = j
+        if k < state.candidates.shape[1]:
+            state.candidates[rows, k:] = len(self.points)
+        state.clear[rows], state.margin2[rows] = clear, margin2
+        return j[:, 0]
 
     @property
     def _k_candidates(self) -> int:

@@ -84,3 +84,12 @@ def test_tree_query_raises_a_query_error():
             raise MemoryError("no room")
     with pytest.raises(MemoryError, match="no room"):
         _fast.tree_query(Broken(), np.zeros((5000, 3)), 1, np.inf)
+
+
+def test_observable_eigenvalues(points):
+    from scipy.linalg import eigh
+    _, x, n, d = points
+    for normals in (n, np.tile([0.0, 0.0, 1.0], (len(x), 1))):
+        H, _, M = _fast.plane_and_motion(x, normals, d)
+        assert np.allclose(_fast.observable_eigenvalues(H, M), eigh(H, M, eigvals_only=True), rtol=1e-9,
+                           atol=1e-12 * np.abs(H).max())
