@@ -179,8 +179,9 @@ class NearestState:
     (n, K) of its K nearest target points then (m where fewer lay within the query bound), and a radius
     ``clear`` (n,): every other target point lies at least that far from the reference (−inf: no
     certificate, the row was queried for its nearest point only); ``margin2`` (n,) the squared
-    distance a point may move with its nearest candidate unchanged; ``sample`` and ``step2`` the positions of every 16th point at the last call and their
-    median squared move then (NaN before a second call), from which the next move is predicted.
+    distance a point may move with its nearest candidate unchanged; ``sample`` the positions of every
+    16th point at the last call and ``step2`` their median squared move then (NaN before a second
+    call), from which the next move is predicted.
 
     Every row is a fact about the target at the row's reference position, whichever call wrote it, so
     the arrays are updated in place (a state handed to a line-search trial stays valid for the loop)."""
