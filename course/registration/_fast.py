@@ -7,14 +7,10 @@ single BLAS call. Every function takes arrays the loop has validated already.
 
 from __future__ import annotations
 
-import os
-import threading
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
 __all__ = ["moments", "motion_matrix", "plane_system", "plane_and_motion", "observable_step", "rigid_motion",
-           "observable_eigenvalues", "tree_query"]
+           "observable_eigenvalues"]
 
 
 def _with_ones(x: np.ndarray) -> np.ndarray:
@@ -136,83 +132,3 @@ def rigid_motion(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     T[:3, 3] = my - T[:3, :3] @ mx
     return T
 
-
-# ---- KD-tree queries on every core -------------------------------------------------------------------
-
-HELPERS = max(0, min(3, (os.cpu_count() or 1) - 1))  # threads that help the calling one
-PARALLEL_ROWS = 1024   # queries of fewer rows run in the calling thread alone
-_pool: ThreadPoolExecutor | None = None
-
-
-def _helpers() -> ThreadPoolExecutor:
-    global _pool
-    if _pool is None:
-        _pool = ThreadPoolExecutor(max_workers=HELPERS, thread_name_prefix="course-kdtree")
-    return _pool
-
-
-def _forget_pool() -> None:  # a forked child has none of the parent's threads
-    global _pool
-    _pool = None
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_forget_pool)
-
-
-def tree_query(tree, x: np.ndarray, k: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
-    """``tree.query(x, k, distance_upper_bound=bound)`` as (n, k) arrays, the same answers, shared
-    between the calling thread and ``HELPERS`` threads that live as long as the process.
-
-    scipy's ``workers=-1`` starts new threads at every call and waits until each has started and
-    finished; on a busy machine those waits are longer than the query of a few thousand points. Here
-    the rows are cut into chunks that the calling thread and the helpers take in turn (a KD-tree query
-    releases the GIL), and the calling thread never waits for a helper: once every chunk is taken, it
-    answers again the chunks that helpers have not finished (a helper's late answer is then dropped).
-    At worst this is the query in one thread and one chunk per helper more."""
-    n = len(x)
-    if n < PARALLEL_ROWS or HELPERS == 0:
-        d, j = tree.query(x, k=k, distance_upper_bound=bound)
-        return (d[:, None], j[:, None]) if k == 1 else (d, j)
-    d = np.empty((n, k))
-    j = np.empty((n, k), dtype=np.intp)
-    size = max(256, -(-n // 16))
-    starts = iter(range(0, n, size))
-    lock = threading.Lock()
-    helping, finished, taken_back = set(), set(), set()
-
-    def answer(s: int) -> tuple[np.ndarray, np.ndarray]:
-        dd, jj = tree.query(x[s:s + size], k=k, distance_upper_bound=bound)
-        return dd.reshape(-1, k), jj.reshape(-1, k)
-
-    def help_() -> None:
-        while True:
-            with lock:  # the claim is recorded with it, so the calling thread sees every claimed chunk
-                s = next(starts, None)
-                if s is None:
-                    return
-                helping.add(s)
-            try:
-                dd, jj = answer(s)
-            except BaseException:  # the calling thread answers the chunk again (and raises if it fails)
-                continue
-            with lock:
-                if s not in taken_back:
-                    d[s:s + size], j[s:s + size] = dd, jj
-                    finished.add(s)
-
-    pool = _helpers()
-    for _ in range(HELPERS):
-        pool.submit(help_)
-    while True:
-        with lock:
-            s = next(starts, None)
-        if s is None:
-            break
-        d[s:s + size], j[s:s + size] = answer(s)
-    with lock:
-        again = helping - finished
-        taken_back.update(again)
-    for s in sorted(again):
-        d[s:s + size], j[s:s + size] = answer(s)
-    return d, j

@@ -19,7 +19,6 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import _fast
 from ._validation import as_array, as_count, as_points, point_spread
 from .estimation import estimate_curvatures, estimate_normals
 from .surfaces import Surface
@@ -29,6 +28,7 @@ __all__ = ["Frame", "Correspondences", "NearestState", "Target", "SurfaceTarget"
 
 NEEDS = ("points", "normals", "curvatures")
 NEAREST_CANDIDATES = 4  # K of PointCloudTarget.nearest
+PARALLEL_QUERY = 2048   # queries of at least this many points use all cores
 
 
 @dataclass(frozen=True)
@@ -376,9 +376,11 @@ class PointCloudTarget(Target):
         return min(NEAREST_CANDIDATES, len(self.points))
 
     def _query(self, x: np.ndarray, k: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
-        """KD-tree query: distances and indices (n, k) of the k nearest within ``bound``, on every core
-        for large queries (:func:`~course.registration._fast.tree_query`)."""
-        return _fast.tree_query(self._tree, x, k, bound)
+        """KD-tree query: distances and indices (n, k) of the k nearest within ``bound``; on all cores for
+        large queries (scipy starts its threads per call: not worth it for a few points; a helper thread
+        kept alive and fed chunks of rows measured slower, as every query call costs ~0.2 ms here)."""
+        d, j = self._tree.query(x, k=k, distance_upper_bound=bound, workers=-1 if len(x) >= PARALLEL_QUERY else 1)
+        return (d[:, None], j[:, None]) if k == 1 else (d, j)
 
     def correspondences(self, x, max_distance=np.inf, need="normals", state=None, frame=IDENTITY):
         _check_need(need)

@@ -63,29 +63,6 @@ def test_observable_step(points):
     assert np.array_equal(_fast.observable_step(np.zeros((6, 6)), b, M, 1e-6), np.zeros(6))
 
 
-@pytest.mark.parametrize("n", [10, 1023, 1024, 5000])
-@pytest.mark.parametrize("k, bound", [(1, np.inf), (1, 0.05), (4, 0.1), (3, np.inf)])
-def test_tree_query_answers_as_the_kd_tree(n, k, bound):
-    """The chunked query shared with the helper threads gives the KD-tree's own answers, row for row
-    (also with points beyond the bound: distance inf, index m)."""
-    from scipy.spatial import cKDTree
-    rng = np.random.default_rng(n)
-    tree = cKDTree(rng.random((3000, 3)))
-    x = rng.random((n, 3)) * 1.4 - 0.2
-    d, j = _fast.tree_query(tree, x, k, bound)
-    d_ref, j_ref = tree.query(x, k=k, distance_upper_bound=bound)
-    assert d.shape == j.shape == (n, k)
-    assert np.array_equal(d, d_ref.reshape(n, k)) and np.array_equal(j, j_ref.reshape(n, k))
-
-
-def test_tree_query_raises_a_query_error():
-    class Broken:
-        def query(self, x, k, distance_upper_bound):
-            raise MemoryError("no room")
-    with pytest.raises(MemoryError, match="no room"):
-        _fast.tree_query(Broken(), np.zeros((5000, 3)), 1, np.inf)
-
-
 def test_observable_eigenvalues(points):
     from scipy.linalg import eigh
     _, x, n, d = points
