@@ -61,3 +61,12 @@ def test_observable_step(points):
     assert ref.null_space.shape[1] == 3
     assert np.allclose(_fast.observable_step(H, b, M, 1e-6), ref.step, rtol=1e-9, atol=1e-12)
     assert np.array_equal(_fast.observable_step(np.zeros((6, 6)), b, M, 1e-6), np.zeros(6))
+
+
+def test_observable_eigenvalues(points):
+    from scipy.linalg import eigh
+    _, x, n, d = points
+    for normals in (n, np.tile([0.0, 0.0, 1.0], (len(x), 1))):
+        H, _, M = _fast.plane_and_motion(x, normals, d)
+        assert np.allclose(_fast.observable_eigenvalues(H, M), eigh(H, M, eigvals_only=True), rtol=1e-9,
+                           atol=1e-12 * np.abs(H).max())
