@@ -21,32 +21,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import zmq
-from jupyter_client import BlockingKernelClient, KernelManager
+from jupyter_client import BlockingKernelClient
 from jupyter_client.connect import channel_socket_types
-from jupyter_client.kernelspec import KernelSpec, KernelSpecManager
 
 from . import student as student_mod
+from .launcher import MAX_FILE_BYTES, KernelProcess, kernel_environment  # noqa: F401 - re-exported
 from .student import KernelDied, Student, StudentTimeout
 
 RESULT_MIME = "application/vnd.course.result+json"
 MAX_KEPT_OUTPUT = 20_000  # characters of a cell's output kept for its reason
-MAX_FILE_BYTES = 1 << 30  # the largest file a submission may write
 MAX_MESSAGE_BYTES = 96 * 2**20  # larger messages from the kernel are dropped by zmq, unread
 START_ATTEMPTS = 3
 
 
 class KernelStartError(RuntimeError):
     """The kernel did not start, after every attempt: the grader cannot grade (not a score)."""
-
-
-class _SandboxSpecs(KernelSpecManager):
-    def get_kernel_spec(self, kernel_name: str) -> KernelSpec:
-        return KernelSpec(
-            argv=[sys.executable, "-I", "-B", "-m", "course.grading.sandbox", "-f", "{connection_file}",
-                  "--HistoryManager.enabled=False", "--IPKernelApp.trio_loop=False"],
-            display_name="course grading sandbox",
-            language="python",
-        )
 
 
 class _CappedClient(BlockingKernelClient):
@@ -61,21 +50,6 @@ class _CappedClient(BlockingKernelClient):
             sock.identity = identity
         sock.connect(self._make_url(channel))
         return sock
-
-
-def kernel_environment(setup: dict) -> dict:
-    """The kernel's whole environment: nothing of the grader's (an allowlist, not a filter)."""
-    return {
-        "PATH": f"{Path(sys.executable).parent}:/usr/local/bin:/usr/bin:/bin",
-        "LANG": "C.UTF-8",
-        "MPLBACKEND": "agg",
-        "PYTHONHASHSEED": "0",
-        "PYTHONDONTWRITEBYTECODE": "1",
-        "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-        "JUPYTER_PLATFORM_DIRS": "1",
-        "PYDEVD_DISABLE_FILE_VALIDATION": "1",
-        "COURSE_SANDBOX": json.dumps(setup),
-    }
 
 
 @dataclass
@@ -107,41 +81,58 @@ class KernelSession:
     (:mod:`course.grading.sandbox`); ``folder`` a grader-only folder for the connection file and
     the launcher's log."""
 
-    def __init__(self, setup: dict, folder: str, startup_timeout: float | None = None, on_start=None) -> None:
+    def __init__(self, setup: dict, folder: str, startup_timeout: float | None = None, on_start=None,
+                 launched: KernelProcess | None = None) -> None:
         if startup_timeout is None:  # a slow machine may need longer: COURSE_KERNEL_STARTUP_TIMEOUT seconds
             startup_timeout = float(os.environ.get("COURSE_KERNEL_STARTUP_TIMEOUT") or 60.0)
         self.setup, self.folder, self.startup_timeout = setup, Path(folder), startup_timeout
         self.on_start = on_start  # called with the kernel's pid after each start
-        self.km: KernelManager | None = None
+        self.process: KernelProcess | None = launched  # a kernel the worker launched before importing us
         self.kc = None
-        self.starts = 0
+        self.starts = 1 if launched is not None else 0
+        self.log = self.folder / f"kernel-{self.starts}.log"
 
     # -- life cycle ---------------------------------------------------------------------------
     def launch(self) -> None:
         """Start the kernel's process (it boots while the caller does other work)."""
         self.starts += 1
         self.log = self.folder / f"kernel-{self.starts}.log"
-        self.km = KernelManager(kernel_name="course-sandbox", kernel_spec_manager=_SandboxSpecs(),
-                                connection_file=str(self.folder / f"connection-{self.starts}.json"))
-        self.km.client_factory = _CappedClient
-        with open(self.log, "wb") as log:
-            self.km.start_kernel(cwd=os.path.join(self.setup["scratch"], "tmp"), env=kernel_environment(self.setup),
-                                 stdout=subprocess.DEVNULL, stderr=log)
+        self.process = KernelProcess(self.setup, self.folder / f"connection-{self.starts}.json", self.log)
         if self.on_start is not None:
             self.on_start(self.pid)
 
     def connect(self) -> None:
-        """Wait until the launched kernel answers."""
-        self.kc = self.km.client()
+        """Wait until the launched kernel answers, with IOPub connected (as jupyter_client's
+        ``wait_for_ready``, reading the channels directly)."""
+        self.kc = _CappedClient()
+        self.kc.load_connection_info(self.process.connection)
         self.kc.start_channels()
-        self.kc.wait_for_ready(timeout=self.startup_timeout)
+        deadline = time.monotonic() + self.startup_timeout
+        while True:
+            self.kc.kernel_info()
+            try:
+                msg = self.kc.shell_channel.get_msg(timeout=max(0.001, min(1.0, deadline - time.monotonic())))
+            except queue.Empty:
+                pass
+            else:
+                if msg.get("msg_type") == "kernel_info_reply":
+                    try:
+                        self.kc.iopub_channel.get_msg(timeout=0.2)
+                    except queue.Empty:
+                        pass  # IOPub not yet connected: ask again
+                    else:
+                        return
+            if not self.alive():
+                raise RuntimeError("the kernel died before replying to kernel_info")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the kernel did not reply within {self.startup_timeout:g} s")
 
     def start(self, launched: bool = False) -> None:
         """A ready kernel, trying up to START_ATTEMPTS times; else :class:`KernelStartError`."""
         reasons = []
         for attempt in range(START_ATTEMPTS):
             try:
-                if not (launched and attempt == 0):
+                if not (launched and attempt == 0 and self.process is not None):
                     self.launch()
                 self.connect()
                 return
@@ -156,36 +147,21 @@ class KernelSession:
 
     @property
     def pid(self) -> int | None:
-        provisioner = getattr(self.km, "provisioner", None)
-        process = getattr(provisioner, "process", None)
-        return getattr(process, "pid", None)
+        return self.process.pid if self.process is not None else None
 
     def alive(self) -> bool:
-        return self.km is not None and self.km.is_alive()
+        return self.process is not None and self.process.alive()
 
     def kill(self) -> None:
         """Kill the kernel and everything it started (its process group)."""
-        pid = self.pid
         if self.kc is not None:
             try:
                 self.kc.stop_channels()
             except Exception:  # noqa: BLE001
                 pass
-        if pid:
-            try:
-                os.killpg(pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-        if self.km is not None:
-            try:
-                self.km.shutdown_kernel(now=True)
-            except Exception:  # noqa: BLE001
-                pass
-            try:
-                self.km.cleanup_resources()
-            except Exception:  # noqa: BLE001
-                pass
-        self.km = self.kc = None
+        if self.process is not None:
+            self.process.kill()
+        self.process = self.kc = None
 
     # -- running code -------------------------------------------------------------------------
     def execute(self, code: str, timeout: float) -> Execution:
@@ -199,10 +175,8 @@ class KernelSession:
             result.status = "exited"  # exit() / quit(): the kernel ends itself just after the cell
             self.kill()
         if result.status == "timeout":
-            try:
-                self.km.interrupt_kernel()
-            except Exception:  # noqa: BLE001
-                pass
+            if self.process is not None:
+                self.process.interrupt()
             after = self._collect(msg_id, time.monotonic() + 5.0)
             if after.status in ("timeout", "died"):
                 self.kill()
@@ -214,7 +188,7 @@ class KernelSession:
         deadline = time.monotonic() + 2.0
         while time.monotonic() < deadline:
             try:
-                reply = self.kc.get_shell_msg(timeout=0.5)
+                reply = self.kc.shell_channel.get_msg(timeout=0.5)
             except queue.Empty:
                 return not self.alive()
             if reply.get("parent_header", {}).get("msg_id") == msg_id:
@@ -231,7 +205,7 @@ class KernelSession:
                 out.status = "timeout"
                 return out
             try:
-                msg = self.kc.get_iopub_msg(timeout=min(remaining, 0.25))
+                msg = self.kc.iopub_channel.get_msg(timeout=min(remaining, 0.25))
             except queue.Empty:
                 if not self.alive():
                     out.status = "died"

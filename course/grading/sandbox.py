@@ -215,6 +215,9 @@ def main() -> None:
         print(f"sandbox set-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         sys.stderr.flush()
         os._exit(70)
+    # No debugger in a grading kernel: ipykernel imports debugpy (0.3-0.5 s) when the kernel starts
+    # only to offer a frontend's debugger, which no one attaches here.
+    sys.modules.setdefault("debugpy", None)
     from ipykernel.kernelapp import launch_new_instance
 
     launch_new_instance()

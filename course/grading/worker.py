@@ -19,13 +19,16 @@ import os
 import resource
 import shutil
 import signal
+import stat
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 from . import isolation as iso
-from .kernel import MAX_FILE_BYTES, KernelSession, KernelStartError, RemoteStudent, Submission
+from .launcher import MAX_FILE_BYTES, KernelProcess
+
+# Imported only once the kernel is launched (jupyter_client, zmq, numpy; see main): course.grading.kernel
 
 #: the worker's own address-space cap: what a submission returns cannot make it grow past this.
 WORKER_MEMORY = 3 * 2**30
@@ -49,10 +52,10 @@ class Sandbox:
             self._scratch_in_memory()
         for sub in ("tmp", "shm"):
             (self.scratch / sub).mkdir(exist_ok=True)
-        for path in (self.scratch, self.scratch / "tmp", self.scratch / "shm"):
+        for path in (self.scratch, self.scratch / "tmp", self.scratch / "shm", *self._font_cache()):
             if self.uid is not None:
                 os.chown(path, self.uid, self.gid)
-            path.chmod(0o700)
+            path.chmod(0o700 if path.is_dir() else 0o600)
         (self.base / "stage").mkdir()
         self.setup = {
             "plan": self.plan.to_json(), "uid": self.uid, "gid": self.gid, "scratch": str(self.scratch),
@@ -61,6 +64,41 @@ class Sandbox:
             "memory": int(request["memory"]), "file_size": MAX_FILE_BYTES, "nproc": SANDBOX_PROCESSES,
             "preload": PRELOAD,
         }
+
+    def _font_cache(self) -> list[Path]:
+        """matplotlib's font list, copied from the grader's own matplotlib cache into the kernel's
+        (MPLCONFIGDIR, in the scratch folder): without it every kernel scans the system's fonts
+        again (0.3-0.5 s). Only when no kernel can have written that cache (a user of its own, or a
+        read-only view of the file system), and only regular files of the grader's that no one
+        else may write; a fresh copy for each submission. The paths made, for their owner."""
+        if not (self.plan.own_user or self.plan.namespaces):
+            return []
+        config = os.environ.get("MPLCONFIGDIR")
+        folder = Path(config) if config else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "matplotlib"
+        try:
+            info = folder.lstat()
+            if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.geteuid() or info.st_mode & 0o022:
+                return []
+            found = sorted(folder.glob("fontlist-v*.json"))
+        except OSError:
+            return []
+        made: list[Path] = []
+        for path in found[-4:]:
+            try:
+                fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
+            except OSError:
+                continue
+            with os.fdopen(fd, "rb") as handle:
+                info = os.fstat(handle.fileno())
+                if not stat.S_ISREG(info.st_mode) or info.st_uid != os.geteuid() or info.st_mode & 0o022 or info.st_size > 4 * 2**20:
+                    continue
+                data = handle.read()
+            if not made:
+                made.append(self.scratch / "tmp" / ".matplotlib")
+                made[0].mkdir()
+            (made[0] / path.name).write_bytes(data)
+            made.append(made[0] / path.name)
+        return made
 
     def _scratch_in_memory(self) -> None:
         """A size-capped tmpfs as scratch, in this process's own mount namespace: it vanishes with
@@ -86,15 +124,17 @@ class GradingPlugin:
     """The pytest plugin: the ``student`` fixture (the submission, run in ``session``), collection
     of the checks, and one event per check. Made by :func:`plugin` once pytest is imported."""
 
-    def __init__(self, request: dict, modules: dict[str, str], emit, session: KernelSession, folder: Path) -> None:
+    def __init__(self, request: dict, modules: dict[str, str], emit, session, folder: Path) -> None:
         self.request, self.modules, self.emit, self.session, self.folder = request, modules, emit, session, folder
-        self.remote: RemoteStudent | None = None
+        self.remote = None  # the RemoteStudent, once the submission ran
         self.failed = False
 
     def student(self):
+        from .kernel import RemoteStudent, Submission
+
         r = self.request
         deadline = time.monotonic() + r["timeout"]
-        self.session.start(launched=self.session.km is not None)
+        self.session.start(launched=self.session.process is not None)
         submission = Submission(self.session, r["cells"], r["cell_timeout"], deadline)
         for run in submission.run():
             if run.status != "ok":
@@ -139,6 +179,7 @@ class GradingPlugin:
         return float(self.request["timeouts"].get(grade_id, {}).get(item.name) or self.request["cell_timeout"])
 
     def makereport(self, item, call):
+        from .kernel import KernelStartError
         from .student import failure_reason
 
         outcome = yield
@@ -213,23 +254,40 @@ def main(argv: list[str]) -> int:
         channel.flush()
 
     sandbox = Sandbox(request)
-    session = KernelSession(sandbox.setup, str(sandbox.base), on_start=lambda pid: emit(event="kernel", pid=pid))
+    launched = None
     try:
-        session.launch()  # boots while pytest is imported and collects the checks
-    except Exception:  # noqa: BLE001 - tried again, and reported, when the fixture starts it
-        session.kill()
-    folder = sandbox.base / "checks"
-    folder.mkdir()
-    (folder / "pytest.ini").write_text("[pytest]\n")
-    modules = {}
-    for number, (grade_id, source) in enumerate(request["tests"]):
-        module = f"test_{number:02d}_{grade_id.replace('-', '_')}"
-        (folder / f"{module}.py").write_text(source + "\n")
-        modules[module] = grade_id
-    args = [str(folder), "-q", "-c", str(folder / "pytest.ini"), "--rootdir", str(folder), "-p", "no:cacheprovider",
-            "-W", "ignore", "--import-mode=importlib", "--continue-on-collection-errors", "--assert=plain"]
-    os.environ["PYTEST_DISABLE_PLUGIN_AUTOLOAD"] = "1"  # only pytest's own plugins: nothing installed can join
+        try:  # first: the kernel boots while this process imports its libraries and collects the checks
+            launched = KernelProcess(sandbox.setup, sandbox.base / "connection-1.json", sandbox.base / "kernel-1.log")
+            emit(event="kernel", pid=launched.pid)
+        except Exception:  # noqa: BLE001 - tried again, and reported, when the fixture starts it
+            if launched is not None:
+                launched.kill()
+            launched = None
+        return _grade(request, emit, sandbox, launched)
+    finally:
+        if launched is not None:
+            launched.kill()
+        sandbox.close()
+
+
+def _grade(request: dict, emit, sandbox: Sandbox, launched: KernelProcess | None) -> int:
+    """pytest runs the checks; the ``student`` fixture runs the submission in its kernel."""
+    from .kernel import KernelSession, KernelStartError
+
+    session = KernelSession(sandbox.setup, str(sandbox.base), on_start=lambda pid: emit(event="kernel", pid=pid),
+                            launched=launched)
     try:
+        folder = sandbox.base / "checks"
+        folder.mkdir()
+        (folder / "pytest.ini").write_text("[pytest]\n")
+        modules = {}
+        for number, (grade_id, source) in enumerate(request["tests"]):
+            module = f"test_{number:02d}_{grade_id.replace('-', '_')}"
+            (folder / f"{module}.py").write_text(source + "\n")
+            modules[module] = grade_id
+        args = [str(folder), "-q", "-c", str(folder / "pytest.ini"), "--rootdir", str(folder), "-p", "no:cacheprovider",
+                "-W", "ignore", "--import-mode=importlib", "--continue-on-collection-errors", "--assert=plain"]
+        os.environ["PYTEST_DISABLE_PLUGIN_AUTOLOAD"] = "1"  # only pytest's own plugins: nothing installed can join
         import pytest
 
         checks = plugin(request, modules, emit, session, folder)
@@ -242,8 +300,6 @@ def main(argv: list[str]) -> int:
         return 3
     finally:
         session.kill()
-        sandbox.close()
-
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv))
