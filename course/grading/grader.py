@@ -324,6 +324,18 @@ def program(submission, source) -> tuple[list[tuple[int, str | None, str]], dict
     return out, remarks
 
 
+def _without_demonstrations(submission, cells, graded: set[str]):
+    """For the self-check (``course check``): ``cells`` without those that follow the submission's
+    last grade cell (an exercise's "See it work" part, which grades nothing; in the notebook, too,
+    each question's checks run before it). Cells put back from the source stay. Returns the cells
+    and how many were left out."""
+    last = max((i for i, c in enumerate(submission["cells"]) if fmt.grade_id(c) in graded), default=None)
+    if last is None:
+        return cells, 0
+    kept = [c for c in cells if c[0] <= last]
+    return kept, len(cells) - len(kept)
+
+
 def _answers(submission, manual: list[fmt.ManualQuestion]) -> list[ManualAnswer]:
     cells = {fmt.grade_id(c): c for c in reversed(submission["cells"]) if fmt.grade_id(c)}
     out = []
@@ -412,6 +424,12 @@ def grade(
     auto, manual = fmt.questions(source)
     tests = [(q.grade_id, fmt.clear_hidden_tests(q.source) if visible_only else q.source) for q in auto]
     cells, remarks = program(submission, source)
+    notes: list[str] = []
+    if visible_only:
+        cells, skipped = _without_demonstrations(submission, cells, {q.grade_id for q in auto})
+        if skipped:
+            notes.append(f"this self-check skipped the code cells after the last question ({skipped}): they earn no "
+                         "points (\"See it work\"); grading runs every cell")
     plan = plan if plan is not None else isolation.probe()
     request = {
         "cells": cells, "tests": tests, "cell_timeout": cell_timeout, "timeout": timeout, "memory": int(memory),
@@ -421,7 +439,6 @@ def grade(
     specs = {q.grade_id: {c.name: c for c in q.checks} for q in auto}
     questions = {q.grade_id: Question(q.grade_id, q.points, remarks=remarks.get(q.grade_id, [])) for q in auto}
     owners = _owners(source)
-    notes: list[str] = []
     events, failure = _run_worker(request, timeout + 30.0, notes)
     collected: dict[str, list[str]] = {}
     for event in events:

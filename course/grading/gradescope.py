@@ -48,6 +48,8 @@ if ! "$AG/venv/bin/pip" install -q -r "$SRC/requirements.txt"; then
 fi
 "$AG/venv/bin/pip" install -q "$SRC"/wheels/*.whl
 "$AG/venv/bin/course" --help > /dev/null
+# matplotlib's font list, built once here: the grader copies it into each kernel's scratch folder
+"$AG/venv/bin/python" -c "import matplotlib.font_manager" > /dev/null 2>&1 || true
 chmod o+x "$AG"                 # the kernels' own user reaches the venv ...
 chmod -R go-rwx "$SRC"          # ... but not the instructor's checks
 """

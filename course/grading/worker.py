@@ -34,7 +34,7 @@ from .launcher import MAX_FILE_BYTES, KernelProcess
 WORKER_MEMORY = 3 * 2**30
 SCRATCH_BYTES = 1 << 30
 SANDBOX_PROCESSES = 256
-PRELOAD = ["numpy", "matplotlib.pyplot"]  # every exercise imports them
+PRELOAD = ["numpy", "matplotlib.pyplot"]  # what the exercises import: preloaded when a cell names the library
 
 
 class Sandbox:
@@ -62,7 +62,7 @@ class Sandbox:
             "stage": str(self.base / "stage"), "needed": iso.needed_paths(),
             "hide": sorted(set(request.get("hide", [])) | {str(self.base)}),
             "memory": int(request["memory"]), "file_size": MAX_FILE_BYTES, "nproc": SANDBOX_PROCESSES,
-            "preload": PRELOAD,
+            "preload": [m for m in PRELOAD if any(m.split(".")[0] in str(code) for _, _, code in request.get("cells", []))],
         }
 
     def _font_cache(self) -> list[Path]:
