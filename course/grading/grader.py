@@ -324,6 +324,30 @@ def program(submission, source) -> tuple[list[tuple[int, str | None, str]], dict
     return out, remarks
 
 
+def _locked_imports(cells, source) -> list[str]:
+    """The modules that the locked cells among ``cells`` import at their top level (``import
+    numpy``, ``from course.registration import Sphere``): those cells run as the instructor wrote
+    them, whatever the submission did, so the kernel may import these modules while it waits for
+    the grader to collect the checks (nothing a submission wrote is imported early)."""
+    import ast
+
+    locked = {fmt.grade_id(c) for c in source["cells"]
+              if c.get("cell_type") == "code" and fmt.is_locked(c) and not fmt.is_autograded(c)}
+    found: list[str] = []
+    for _, gid, code in cells:
+        if gid is None or gid not in locked:
+            continue
+        try:
+            tree = ast.parse(str(code))
+        except (SyntaxError, ValueError):
+            continue
+        for node in tree.body:
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module else [])
+            found.extend(n for n in names if n not in found)
+    return found[:20]
+
+
 def _without_demonstrations(submission, cells, graded: set[str]):
     """For the self-check (``course check``): ``cells`` without those that follow the submission's
     last grade cell (an exercise's "See it work" part, which grades nothing; in the notebook, too,
@@ -435,6 +459,7 @@ def grade(
         "cells": cells, "tests": tests, "cell_timeout": cell_timeout, "timeout": timeout, "memory": int(memory),
         "timeouts": {q.grade_id: {c.name: c.timeout for c in q.checks if c.timeout} for q in auto},
         "plan": plan.to_json(), "hide": hide if hide is not None else _hide([path], source_dir),
+        "preload": _locked_imports(cells, source),
     }
     specs = {q.grade_id: {c.name: c for c in q.checks} for q in auto}
     questions = {q.grade_id: Question(q.grade_id, q.points, remarks=remarks.get(q.grade_id, [])) for q in auto}

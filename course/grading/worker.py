@@ -35,6 +35,7 @@ WORKER_MEMORY = 3 * 2**30
 SCRATCH_BYTES = 1 << 30
 SANDBOX_PROCESSES = 256
 PRELOAD = ["numpy", "matplotlib.pyplot"]  # what the exercises import: preloaded when a cell names the library
+# (and the modules the exercise's locked cells import: the request's "preload", from the grader)
 
 
 class Sandbox:
@@ -62,7 +63,8 @@ class Sandbox:
             "stage": str(self.base / "stage"), "needed": iso.needed_paths(),
             "hide": sorted(set(request.get("hide", [])) | {str(self.base)}),
             "memory": int(request["memory"]), "file_size": MAX_FILE_BYTES, "nproc": SANDBOX_PROCESSES,
-            "preload": [m for m in PRELOAD if any(m.split(".")[0] in str(code) for _, _, code in request.get("cells", []))],
+            "preload": [m for m in PRELOAD if any(m.split(".")[0] in str(code) for _, _, code in request.get("cells", []))]
+            + [m for m in request.get("preload", []) if isinstance(m, str) and m not in PRELOAD][:20],
         }
 
     def _font_cache(self) -> list[Path]:
