@@ -41,6 +41,7 @@ import numpy as np
 from . import training as T
 from ._validation import count, number, option, real_array
 from .enac import enac_estimator
+from .finite_differences import central_differences
 from .likelihood_ratio import Baseline
 from .policies import Policy
 from .random_search import random_search_estimator
@@ -602,13 +603,9 @@ def swing_up_task(batch: int = 12, n_iterations: int = 40, n_eval: int = 20, eva
 
 # ----------------------------------------------------------------------------- results file and verdict
 def _num(v) -> float | str:
-    """A float for JSON (±∞ and NaN as the strings "inf", "-inf", "nan")."""
+    """A float for JSON (±∞ and NaN as the strings "inf", "-inf", "nan", which ``float`` reads back)."""
     v = float(v)
     return v if np.isfinite(v) else repr(v)
-
-
-def _unnum(v) -> float:
-    return float(v)  # float("inf"), float("-inf"), float("nan") read the strings back
 
 
 def results_to_json(task: ComparisonTask, results: dict[str, "MethodResult"], protocol: dict | None = None) -> dict:
@@ -635,12 +632,12 @@ def results_from_json(entry: dict) -> dict[str, "MethodResult"]:
     per = float(entry["rollout_steps"] or 1)
     out = {}
     for m, d in entry["methods"].items():
-        runs = [Run(m, r["seed"], dict(d["hyper"]), np.array([_unnum(v) for v in r["env_steps"]]),
-                    np.array([_unnum(v) for v in r["scores"]]), r["reached"], r["diverged"], r["wall_time"],
-                    np.array([_unnum(v) for v in r["theta"]])) for r in d["runs"]]
+        runs = [Run(m, r["seed"], dict(d["hyper"]), np.array([float(v) for v in r["env_steps"]]),
+                    np.array([float(v) for v in r["scores"]]), r["reached"], r["diverged"], r["wall_time"],
+                    np.array([float(v) for v in r["theta"]])) for r in d["runs"]]
         budget = max(r.env_steps[-1] for r in runs)
         grid_steps = np.linspace(0.0, budget, entry["n_points"])
-        tuning = [(t["hyper"], (_unnum(t["reach"]), -_unnum(t["final"]))) for t in d["tuning"]]
+        tuning = [(t["hyper"], (float(t["reach"]), -float(t["final"]))) for t in d["tuning"]]
         out[m] = MethodResult(m, dict(d["hyper"]), runs, grid_steps / per,
                               np.array([_curve(r, grid_steps) for r in runs]), per, tuning)
     return out
@@ -654,8 +651,7 @@ def lqr_conditioning(task) -> dict:
 
     out = {}
     for label, th in (("theta0", np.zeros(task.n_params)), ("theta_star", lqr.optimal_theta(task))):
-        h = np.column_stack([(lqr.return_gradient(task, th + 1e-6 * e) - lqr.return_gradient(task, th - 1e-6 * e)) / 2e-6
-                             for e in np.eye(task.n_params)])
+        h = central_differences(lambda t: lqr.return_gradient(task, t), th, 1e-6)
         neg_h = -0.5 * (h + h.T)
         f = lqr.fisher_matrix(task, th, "trajectory")
         ev = np.linalg.eigvalsh(neg_h)
