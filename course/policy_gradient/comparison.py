@@ -64,6 +64,7 @@ __all__ = [
     "results_from_json",
     "lqr_conditioning",
     "tuned_at_edge",
+    "direction_cosines",
     "verdict",
     "RESULTS_FILE",
     "load_results",
@@ -660,6 +661,58 @@ def lqr_conditioning(task) -> dict:
                       "kappa_F": float(np.linalg.cond(f)),
                       "kappa_FinvH": float(evn.max() / evn.min()) if evn.min() > 0 else np.inf}
     return out
+
+
+def direction_cosines(task: ComparisonTask, theta: np.ndarray | None = None, n_rollouts: int | None = None,
+                      n_repeats: int = 30, n_reference: int = 1000, seed: int = 0,
+                      reference: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Why eNAC and NPG differ at the comparison's batch size: the cosine between the reference natural
+    gradient (NPG's direction from ``n_reference`` roll-outs, or ``reference``) and four directions from
+    ``n_repeats`` batches of ``n_rollouts`` (default the task's batch) roll-outs at θ (default θ₀),
+    each the product of a Fisher estimate and a gradient estimate from the same batch (lecture §3.4):
+
+    * ``"NPG"``: ``F̂_step⁻¹ ĝ_GPOMDP`` — both factors from the N·T per-step scores ``s_ik = ∇log π(u_ik|x_ik)``
+      (the comparison's NPG: state baseline, damping 1e-3);
+    * ``"eNAC"``: the regression slope of the returns ``R_i`` on the score sums ``ψ_i = Σ_k s_ik`` (with the
+      task's critic), i.e. ``Ĉov(ψ)⁻¹ Ĉov(ψ, R)`` — both factors from N trajectory-level sums;
+    * ``"per-step Fisher, eNAC's gradient"``: ``F̂_step⁻¹ Ĉov(ψ, R)``;
+    * ``"eNAC's Fisher, GPOMDP's gradient"``: ``Ĉov(ψ)⁻¹ ĝ_GPOMDP`` — one factor swapped each.
+
+    Returns ``{name: (n_repeats,) cosines}``."""
+    from .enac import enac
+    from .likelihood_ratio import step_scores
+    from .natural_gradient import natural_gradient, solve_fisher
+
+    pol = task.policy
+    theta = np.array(task.theta0 if theta is None else theta, dtype=float)
+    n = task.batch if n_rollouts is None else count("n_rollouts", n_rollouts, 2)
+    count("n_repeats", n_repeats)
+    rng = np.random.default_rng(seed)
+
+    def npg(traj):
+        return natural_gradient(pol, theta, traj, "gpomdp", task.baseline, fisher_kind="per_step", normalize="trajectory",
+                                damping=1e-3)
+
+    if reference is None:
+        reference = npg(task.make_sampler(rng, count("n_reference", n_reference, 2), False)(theta)).direction
+    ref = real_array("reference", reference, shape=(pol.n_params,))
+
+    def cos(d):
+        return float(d @ ref / (np.linalg.norm(d) * np.linalg.norm(ref)))
+
+    sample = task.make_sampler(rng, n, False)
+    out: dict[str, list] = {"NPG": [], "eNAC": [], "per-step Fisher, eNAC's gradient": [], "eNAC's Fisher, GPOMDP's gradient": []}
+    for _ in range(n_repeats):
+        traj = sample(theta)
+        est = npg(traj)
+        psi = step_scores(pol, theta, traj).sum(axis=1)
+        pc, rc = psi - psi.mean(axis=0), traj.returns - traj.returns.mean()
+        cov_psi, cov_psi_r = pc.T @ pc / n, pc.T @ rc / n
+        out["NPG"].append(cos(est.direction))
+        out["eNAC"].append(cos(enac(pol, theta, traj, value_features=task.value_features).direction))
+        out["per-step Fisher, eNAC's gradient"].append(cos(solve_fisher(est.fisher, cov_psi_r, damping=1e-3)))
+        out["eNAC's Fisher, GPOMDP's gradient"].append(cos(np.linalg.lstsq(cov_psi, est.gradient, rcond=None)[0]))
+    return {k: np.array(v) for k, v in out.items()}
 
 
 def tuned_at_edge(grid: dict[str, Sequence], best: dict) -> list[str]:

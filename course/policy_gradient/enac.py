@@ -121,6 +121,12 @@ def enac(policy: Policy, theta: np.ndarray, traj: Trajectories, ridge: float = 0
     quadratic) lets the critic fit ``V(x₀)``; ψ is uncorrelated with any function of x₀
     (``E[ψ | x₀] = 0``), so the slope still converges to ``F⁻¹∇J``, with far less variance.
 
+    Discounted returns (γ < 1): Peters & Schaal's telescoping sum weights the scores by γᵏ; here ψ is
+    the undiscounted sum, so the normal equations give ``E[ψψᵀ] = F`` (the *trajectory* Fisher, whose
+    quadratic form is the trajectory KL that :func:`~course.policy_gradient.training.kl_step` bounds)
+    and ``E[ψ(r − V(x₀))] = ∇J_γ`` (scores never correlate with earlier rewards): the slope is
+    ``F⁻¹∇J_γ``, the direction NPG estimates, for any γ.
+
     Examples
     --------
     On the LQR, 1000 roll-outs give the closed-form natural gradient ``F⁻¹∇J`` to within 1 %:

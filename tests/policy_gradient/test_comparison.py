@@ -155,3 +155,18 @@ def test_tuned_at_edge():
 def test_lqr_conditioning_the_natural_gradient_sees_a_better_conditioned_curvature_at_the_optimum():
     c = C.lqr_conditioning(lqr.default_lqr())
     assert c["theta_star"]["kappa_FinvH"] < c["theta_star"]["kappa_H"] and c["theta0"]["kappa_H"] > 1
+
+
+def test_direction_cosines_converge_to_the_closed_form_natural_gradient():
+    # on the LQR every Fisher-times-gradient product of direction_cosines estimates F⁻¹∇J (closed form)
+    task, theta = lqr.default_lqr(), np.array([-0.4, -1.2])
+    ref = np.linalg.solve(lqr.fisher_matrix(task, theta, "trajectory"), lqr.return_gradient(task, theta))
+    cos = C.direction_cosines(C.lqr_task(task), theta=theta, n_rollouts=3000, n_repeats=5, reference=ref)
+    assert set(cos) == {"NPG", "eNAC", "per-step Fisher, eNAC's gradient", "eNAC's Fisher, GPOMDP's gradient"}
+    for name, c in cos.items():
+        assert c.shape == (5,) and np.median(c) > 0.97, (name, c)
+    # and from a handful of roll-outs they are far from it: the cosines measure the estimate, not the reference
+    few = C.direction_cosines(C.lqr_task(task), theta=theta, n_rollouts=12, n_repeats=20, reference=ref)
+    assert np.median(few["eNAC's Fisher, GPOMDP's gradient"]) < np.median(cos["eNAC's Fisher, GPOMDP's gradient"])
+    with pytest.raises(ValueError, match="n_rollouts"):
+        C.direction_cosines(C.lqr_task(task), n_rollouts=1)
