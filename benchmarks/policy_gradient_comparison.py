@@ -8,10 +8,16 @@ sampled Fisher) and episodic Natural Actor-Critic (eNAC), with basic random sear
 2018, V1) as the sanity baseline, on the same policy, baseline, batch, budget and evaluation per task
 (course.policy_gradient.comparison says exactly what is shared). For every task and method the step
 size (and FD's perturbation size, random search's exploration) is chosen from the grid below by
-``comparison.tune`` on the tuning seed 100 (one seed: the whole benchmark must fit in about an hour of
-a shared machine); the table reports seeds 0-9 (disjoint). The grids were centred by hand from earlier
-runs on tuning seeds only (three values, the same resolution for vanilla, NPG and eNAC; 2 × 2 with
-the perturbation size for FD and random search).
+``comparison.tune`` on the tuning seeds 100 and 101; the table reports seeds 0-9 (disjoint). The grids
+below are starting points (three values, the same resolution for vanilla, NPG and eNAC; 2 × 2 with the
+perturbation size for FD and random search) centred by hand from earlier runs on tuning seeds only;
+``--extend N`` (default 2) widens a grid whose best value lies on its edge by up to N values per side
+(a coordinate search from the best, ``comparison.tune``), and a value still at an edge is printed as a
+WARNING.
+
+``--reuse`` takes the reported runs already in the ``--out`` file whose task protocol, method,
+hyper-parameters and seed match instead of running them again (runs are deterministic in them), and
+re-runs one reused run per method to check that it is reproduced exactly (it stops if not).
 
 ``--out FILE`` writes every run (curves, budget to reach, tuned hyper-parameters, grids, seeds, the
 command) to FILE; notebook 08 §7 reads course/data/policy_gradient_comparison.json and quotes
@@ -37,7 +43,7 @@ import numpy as np
 from course.policy_gradient import comparison as C
 from course.policy_gradient import lqr
 
-TUNING_SEEDS = (100,)
+TUNING_SEEDS = (100, 101)
 SEEDS = tuple(range(10))
 
 
@@ -45,10 +51,8 @@ def _grid(steps, key="alpha", **fixed):
     return {key: list(steps), **{k: list(v) for k, v in fixed.items()}}
 
 
-# task key -> (task factory, grids per method). Budgets and grids are sized so that the whole benchmark
-# (5 tasks × 5 methods × (2 tuning + 10 reported seeds)) runs in about an hour on a shared 2-core machine:
-# three step sizes (2 × 2 with the perturbation size for FD and random search), centred from earlier
-# runs on the tuning seeds; a tuned value at a grid's edge is printed as a WARNING.
+# task key -> (task factory, starting grids per method): three step sizes (2 × 2 with the perturbation
+# size for FD and random search), centred from earlier runs on the tuning seeds and widened by --extend.
 TASKS = {
     "well": (lambda q: C.lqr_task(lqr.default_lqr(), n_iterations=60 if q else 150, eval_every=1),
              {"finite differences": _grid([3e-3, 1e-2], scale=[0.1, 0.3]),
@@ -74,7 +78,7 @@ TASKS = {
                  "NPG": _grid([1.0, 3.0, 10.0], key="epsilon"),
                  "eNAC": _grid([1.0, 3.0, 10.0], key="epsilon"),
                  "random search": _grid([0.3, 1.0], exploration=[0.3, 1.0])}),
-    "throw": (lambda q: C.throw_task(n_iterations=4 if q else 8, eval_every=2),
+    "throw": (lambda q: C.throw_task(n_iterations=10 if q else 30, eval_every=2),
               {"finite differences": _grid([3e-3, 3e-2], scale=[0.05, 0.2]),
                "vanilla": _grid([0.01, 0.03, 0.1]),
                "NPG": _grid([0.1, 0.3, 1.0], key="epsilon"),
@@ -91,6 +95,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=None,
                     help=f"report seeds 0 … N-1 (default {len(SEEDS)}, 3 with --quick); tuning always uses {TUNING_SEEDS}")
     ap.add_argument("--jobs", type=int, default=2, help="forked worker processes (results do not depend on it)")
+    ap.add_argument("--extend", type=int, default=2, help="widen a grid whose best is at its edge by up to N values per side")
+    ap.add_argument("--reuse", action="store_true", help="take matching reported runs from the --out file (one per method is re-run and checked)")
     ap.add_argument("--out", type=pathlib.Path, default=None,
                     help="write every run to this JSON file (tasks already in it are kept unless re-run), "
                          "e.g. course/data/policy_gradient_comparison.json, which notebook 08 reads")
@@ -98,6 +104,10 @@ def main() -> None:
     n_seeds = args.seeds if args.seeds is not None else (3 if args.quick else len(SEEDS))
     if not n_seeds >= 1:
         ap.error(f"--seeds must be ≥ 1, got {n_seeds}")
+    if not args.extend >= 0:
+        ap.error(f"--extend must be ≥ 0, got {args.extend}")
+    if args.reuse and args.out is None:
+        ap.error("--reuse takes the runs of the --out file: give --out")
     seeds = tuple(range(n_seeds))
     t_all = time.perf_counter()
     results, tasks, facts = {}, {}, {}
@@ -105,14 +115,19 @@ def main() -> None:
         make, grids = TASKS[key]
         task = make(args.quick)
         t0 = time.perf_counter()
-        res = C.compare(task, seeds, grids=grids, tuning_seeds=TUNING_SEEDS, methods=args.methods, n_jobs=args.jobs)
+        known = Stored(args.out, key, task) if args.reuse else None
+        res = C.compare(task, seeds, grids=grids, tuning_seeds=TUNING_SEEDS, methods=args.methods, n_jobs=args.jobs,
+                        extend=args.extend, known=known)
+        if known is not None:
+            known.check()
         tasks[key], results[key] = task, res
         facts[key] = extras(key, task)
         print("\n" + C.summary_table(task, res), flush=True)
         for name, r in res.items():
-            edge = C.tuned_at_edge(grids[name], r.hyper)
+            tried = C.searched_grid([h for h, _ in r.tuning])
+            edge = C.tuned_at_edge(tried, r.hyper)
             if edge:
-                print(f"  WARNING {name}: tuned {edge} at the edge of the grid {grids[name]}", flush=True)
+                print(f"  WARNING {name}: tuned {edge} at the edge of the values tried {tried}", flush=True)
         print(f"  tuning (seeds {TUNING_SEEDS}; median budget to reach, median final):")
         for name, r in res.items():
             print(f"    {name:<19} " + "; ".join(f"{h}: {'∞' if not np.isfinite(s[0]) else f'{task.to_units(s[0]):.4g}'}, {-s[1]:.3g}"
@@ -121,7 +136,8 @@ def main() -> None:
               + ", ".join(f"{n} {np.median([run.wall_time for run in r.runs]):.1f}s" for n, r in res.items()) + ")", flush=True)
         if args.out is not None:
             protocol = {"command": "python " + " ".join(sys.argv), "quick": args.quick, "seeds": list(seeds),
-                        "tuning_seeds": list(TUNING_SEEDS), "grids": {m: grids[m] for m in res},
+                        "tuning_seeds": list(TUNING_SEEDS), "grids": {m: grids[m] for m in res}, "extend": args.extend,
+                        "reused": {m: [r.seed for r in rs] for m, rs in (known.served if known else {}).items()},
                         "commit": subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip(),
                         "wall_time": time.perf_counter() - t0}
             _write(args.out, key, {**C.results_to_json(task, res, protocol), "facts": facts[key]})
@@ -142,6 +158,40 @@ def _write(path: pathlib.Path, key: str, entry: dict) -> None:
             entry = {**entry, "methods": {**data[key]["methods"], **entry["methods"]}}
         data[key] = entry
         path.write_text(json.dumps(dict(sorted(data.items())), indent=None, separators=(",", ":")) + "\n")
+
+
+class Stored:
+    """``known`` for ``comparison.compare``: the reported runs of task ``key`` already in the results file,
+    if it holds the task with the same protocol (name, target, budget, batch); :meth:`check` re-runs the
+    first reused run of every method and stops if it is not reproduced exactly."""
+
+    def __init__(self, path: pathlib.Path, key: str, task: C.ComparisonTask):
+        self.task, self.runs, self.served = task, {}, {}
+        entry = json.loads(path.read_text()).get(key) if path.exists() else None
+        if entry is not None and (entry["name"], entry["target"], entry["batch"], entry["budget"]) == (
+                task.name, task.target, task.batch, task.to_units(C._budget(task)).item()):
+            for m, r in C.results_from_json(entry).items():
+                for run in r.runs:
+                    self.runs[m, _key(r.hyper), run.seed] = run
+
+    def __call__(self, job):
+        _, method, hyper, seed = job
+        run = self.runs.get((method, _key(hyper), seed))
+        if run is not None:
+            self.served.setdefault(method, []).append(run)
+        return run
+
+    def check(self) -> None:
+        for method, runs in self.served.items():
+            first = runs[0]
+            again = C.run_method(self.task, method, first.hyper, first.seed)
+            if not (np.array_equal(again.scores, first.scores) and np.array_equal(again.env_steps, first.env_steps)):
+                sys.exit(f"the stored {method} run (seed {first.seed}, {first.hyper}) is not reproduced by this code: run without --reuse")
+            print(f"  reused {len(runs)} stored {method} runs; seed {first.seed} re-run: identical", flush=True)
+
+
+def _key(hyper: dict) -> tuple:
+    return tuple(sorted((k, float(v)) for k, v in hyper.items()))
 
 
 LQRS = {"well": lqr.default_lqr, "ill": lqr.ill_conditioned_lqr}

@@ -64,6 +64,8 @@ __all__ = [
     "results_from_json",
     "lqr_conditioning",
     "tuned_at_edge",
+    "searched_grid",
+    "run_all",
     "verdict",
     "RESULTS_FILE",
     "load_results",
@@ -299,37 +301,78 @@ def _run_job(i: int) -> Run:
     return run_method(*_JOBS[i])
 
 
-def _run_all(jobs: list, n_jobs: int) -> list[Run]:
-    """``run_method`` on every job, in ``n_jobs`` forked processes (tasks hold closures and
-    environments, which fork copies and pickling could not); the results do not depend on n_jobs."""
+def run_all(jobs: list, n_jobs: int = 1, known: Callable[[tuple], "Run | None"] | None = None) -> list[Run]:
+    """``run_method`` on every job ``(task, method, hyper, seed)``, in ``n_jobs`` forked processes (tasks
+    hold closures and environments, which fork copies and pickling could not); the results do not
+    depend on n_jobs. ``known(job)`` may return a stored :class:`Run` for a job, which is then not run."""
     global _JOBS
-    if n_jobs <= 1 or len(jobs) <= 1:
-        return [run_method(*job) for job in jobs]
+    out = [known(job) if known is not None else None for job in jobs]
+    todo = [i for i, r in enumerate(out) if r is None]
+    if n_jobs <= 1 or len(todo) <= 1:
+        for i in todo:
+            out[i] = run_method(*jobs[i])
+        return out
     import multiprocessing
 
-    _JOBS = jobs
+    _JOBS = [jobs[i] for i in todo]
     try:
-        with multiprocessing.get_context("fork").Pool(min(n_jobs, len(jobs))) as pool:
-            return pool.map(_run_job, range(len(jobs)), chunksize=1)
+        with multiprocessing.get_context("fork").Pool(min(n_jobs, len(todo))) as pool:
+            for i, r in zip(todo, pool.map(_run_job, range(len(todo)), chunksize=1)):
+                out[i] = r
     finally:
         _JOBS = []
+    return out
 
 
 def tune(task: ComparisonTask, method: str, grid: dict[str, Sequence], seeds: Sequence[int],
-         n_jobs: int = 1) -> tuple[dict, list]:
+         n_jobs: int = 1, extend: int = 0, known: Callable[[tuple], "Run | None"] | None = None) -> tuple[dict, list]:
     """Grid search on *tuning* seeds: every combination of ``grid`` (e.g. ``{"alpha": [...], "scale": [...]}``)
     is run on every seed; the best by :func:`_score` (median budget to reach the target, then median
-    final score) wins. Returns ``(best_hyper, [(hyper, (reach, -final)), ...])``."""
+    final score) wins. Returns ``(best_hyper, [(hyper, (reach, -final)), ...])`` over every combination tried.
+
+    ``extend > 0`` widens the grid where the best lies on its edge: while the best value of a
+    hyper-parameter is the smallest (largest) of ≥ 2 positive values tried, the next value beyond it
+    (the ratio of the two values at that edge, rounded to two digits) is tried with the best's other hyper-parameters — a
+    coordinate search from the best, at most ``extend`` new values per side and hyper-parameter. A value
+    still at an edge after that is reported by :func:`tuned_at_edge` on :func:`searched_grid`.
+    ``known(job)`` may return an already computed :class:`Run` for ``(task, method, hyper, seed)``."""
     if not isinstance(grid, dict) or not grid or not all(len(v) >= 1 for v in grid.values()):
         raise ValueError(f"grid must be a dict of non-empty value lists, e.g. {{'alpha': [0.01, 0.03]}}, got {grid!r:.80}")
     if len(seeds) == 0:
         raise ValueError("tune needs at least one tuning seed")
+    count("extend", extend, 0)
     keys = list(grid)
-    hypers = [_check_hyper(method, dict(zip(keys, values))) for values in itertools.product(*(grid[k] for k in keys))]
-    runs = _run_all([(task, method, h, s) for h in hypers for s in seeds], n_jobs)
-    table = [(h, _score(runs[i * len(seeds):(i + 1) * len(seeds)])) for i, h in enumerate(hypers)]
-    best = min(table, key=lambda t: t[1])[0]
+    scores: dict[tuple, tuple[float, float]] = {}
+
+    def evaluate(hypers: list[dict]) -> None:
+        hypers = [h for h in hypers if tuple(h[k] for k in keys) not in scores]
+        runs = run_all([(task, method, h, s) for h in hypers for s in seeds], n_jobs, known)
+        for i, h in enumerate(hypers):
+            scores[tuple(h[k] for k in keys)] = _score(runs[i * len(seeds):(i + 1) * len(seeds)])
+
+    evaluate([_check_hyper(method, dict(zip(keys, values))) for values in itertools.product(*(grid[k] for k in keys))])
+    added = {(k, side): 0 for k in keys for side in (0, 1)}
+    while True:
+        best = dict(zip(keys, min(scores, key=scores.get)))
+        new = []
+        for k in keys:
+            vals = sorted({v[keys.index(k)] for v in scores})
+            if len(vals) < 2 or not vals[0] > 0:
+                continue
+            for side, edge, inner in ((0, vals[0], vals[1]), (1, vals[-1], vals[-2])):
+                if best[k] == edge and added[k, side] < extend:
+                    added[k, side] += 1
+                    new.append(_check_hyper(method, {**best, k: float(f"{edge * (edge / inner):.2g}")}))
+        if not new:
+            break
+        evaluate(new)
+    table = [(dict(zip(keys, v)), sc) for v, sc in scores.items()]
     return best, table
+
+
+def searched_grid(hypers: Sequence[dict]) -> dict[str, list]:
+    """The values tried per hyper-parameter (sorted), from the hyper-parameters of a tuning table."""
+    return {k: sorted({h[k] for h in hypers}) for k in (hypers[0] if hypers else {})}
 
 
 @dataclass
@@ -398,10 +441,14 @@ def compare(
     methods: Sequence[str] = METHODS,
     n_points: int = 50,
     n_jobs: int = 1,
+    extend: int = 0,
+    known: Callable[[tuple], "Run | None"] | None = None,
 ) -> dict[str, MethodResult]:
     """Run every method on ``seeds`` with fixed ``hypers[method]``, or with the best of
     ``grids[method]`` found by :func:`tune` on ``tuning_seeds`` (which must not overlap ``seeds``).
-    ``n_jobs > 1`` runs the seeds (and the tuning grid) in that many forked processes.
+    ``n_jobs > 1`` runs the seeds (and the tuning grid) in that many forked processes; ``extend``
+    widens a grid whose best is at its edge (:func:`tune`); ``known(job)`` may hand back a stored run
+    of ``(task, method, hyper, seed)`` instead of running it (:func:`run_all`).
 
     Returns ``{method: MethodResult}``; all curves share the grid ``0 … budget`` (task units).
     """
@@ -421,10 +468,10 @@ def compare(
         elif grids is not None and method in grids:
             if not tuning_seeds:
                 raise ValueError("tuning a grid needs tuning_seeds")
-            hyper, tuning = tune(task, method, grids[method], tuning_seeds, n_jobs)
+            hyper, tuning = tune(task, method, grids[method], tuning_seeds, n_jobs, extend, known)
         else:
             raise ValueError(f"no hyper-parameters or grid for {method!r}")
-        runs = _run_all([(task, method, hyper, s) for s in seeds], n_jobs)
+        runs = run_all([(task, method, hyper, s) for s in seeds], n_jobs, known)
         budget = max(r.env_steps[-1] for r in runs)
         grid_steps = np.linspace(0.0, budget, n_points)
         curves = np.array([_curve(r, grid_steps) for r in runs])

@@ -40,7 +40,7 @@ def test_runs_are_deterministic_in_the_seed(small):
 
 def test_parallel_runs_equal_serial_runs(small):
     jobs = [(small, "vanilla", {"alpha": 0.03}, s) for s in (0, 1, 2)]
-    serial, parallel = C._run_all(jobs, 1), C._run_all(jobs, 2)
+    serial, parallel = C.run_all(jobs, 1), C.run_all(jobs, 2)
     for a, b in zip(serial, parallel):
         np.testing.assert_array_equal(a.scores, b.scores)
 
@@ -52,6 +52,42 @@ def test_a_diverging_step_is_scored_minus_infinity_and_tuning_avoids_it(small):
     assert best == {"alpha": 0.03} and len(table) == 2
     with pytest.raises(ValueError, match="tuning seeds"):
         C.compare(small, seeds=[0, 1], grids={"vanilla": {"alpha": [0.03]}}, tuning_seeds=[1, 2], methods=["vanilla"])
+
+
+def _fake_run(optimum):
+    """run_method stand-in whose final score is a known unimodal function of log α and log scale."""
+    def run(task, method, hyper, seed):
+        loss = sum((np.log10(hyper[k]) - np.log10(optimum[k])) ** 2 for k in optimum)
+        return C.Run(method, seed, dict(hyper), np.array([0.0, 1.0]), np.array([-9.0, -loss]), None, False, 0.0, np.zeros(1))
+    return run
+
+
+@pytest.mark.parametrize("grid, optimum, extend, best", [
+    ({"alpha": [0.01, 0.03]}, {"alpha": 0.2}, 3, {"alpha": 0.27}),          # up twice, then 0.81 is worse: interior
+    ({"alpha": [0.01, 0.03]}, {"alpha": 0.2}, 1, {"alpha": 0.09}),          # the limit: still at the edge
+    ({"alpha": [0.1, 1.0]}, {"alpha": 0.002}, 3, {"alpha": 0.001}),         # downwards
+    # two hyper-parameters: a coordinate search from the best, one edge at a time (0.5 is tried at α = 0.3 only)
+    ({"alpha": [0.1, 0.3], "exploration": [1.0, 2.0]}, {"alpha": 1.0, "exploration": 0.5}, 2,
+     {"alpha": 0.9, "exploration": 1.0}),
+])
+def test_tuning_extends_a_grid_whose_best_is_at_its_edge(monkeypatch, small, grid, optimum, extend, best):
+    monkeypatch.setattr(C, "run_method", _fake_run(optimum))
+    got, table = C.tune(small, "random search" if len(grid) == 2 else "vanilla", grid, seeds=[100, 101], extend=extend)
+    assert got == pytest.approx(best)
+    tried = C.searched_grid([h for h, _ in table])
+    n_new = sum(len(v) for v in tried.values()) - sum(len(v) for v in grid.values())
+    assert n_new <= 2 * extend * len(grid)
+    assert (C.tuned_at_edge(tried, got) == []) == (extend >= 2)  # interior unless the extension limit was hit
+
+
+def test_known_runs_are_not_run_again(monkeypatch, small):
+    calls = []
+    fake = _fake_run({"alpha": 0.03})
+    monkeypatch.setattr(C, "run_method", lambda *job: calls.append(job[2:]) or fake(*job))
+    stored = fake(small, "vanilla", {"alpha": 0.01}, 7)
+    runs = C.run_all([(small, "vanilla", {"alpha": a}, 7) for a in (0.01, 0.03)], 1,
+                     known=lambda job: stored if job[2] == {"alpha": 0.01} else None)
+    assert runs[0] is stored and calls == [({"alpha": 0.03}, 7)]
 
 
 def test_hold_and_first_criteria():
