@@ -122,7 +122,7 @@ def main() -> None:
             known.check()
         tasks[key], results[key] = task, res
         facts[key] = extras(key, task)
-        print("\n" + C.summary_table(task, res), flush=True)
+        print("\n" + C.verdict_table({key: C.results_to_json(task, res, {"seeds": list(seeds)})}, C.verdict({key: res}), hyper=True), flush=True)
         for name, r in res.items():
             tried = C.searched_grid([h for h, _ in r.tuning])
             edge = C.tuned_at_edge(tried, r.hyper)

@@ -24,7 +24,7 @@ grid says otherwise. On the LQR a run has *reached* the 1 % gap when its gap sta
 evaluation for a quarter of the budget (a curve that touches 1 % and bounces back has not); on the
 Gymnasium tasks when its greedy evaluation first meets the task's success criterion.
 :func:`compare` returns learning curves on a common grid of roll-outs (arrays for median and
-interquartile bands) and :func:`summary_table` prints median, IQR and seeds.
+interquartile bands) and :func:`verdict_table` prints median, IQR and seeds.
 """
 
 from __future__ import annotations
@@ -57,7 +57,6 @@ __all__ = [
     "run_method",
     "tune",
     "compare",
-    "summary_table",
     "quantiles",
     "speedup",
     "results_to_json",
@@ -501,24 +500,6 @@ def _fmt(v: float, fmt: str) -> str:
     return ("∞" if v > 0 else "-∞") if np.isinf(v) else fmt.format(v)
 
 
-def summary_table(task: ComparisonTask, results: dict[str, MethodResult], fmt: str = "{:.4g}") -> str:
-    """One line per method: seeds that reached the target, the budget they needed (median [IQR]; ∞ for
-    a seed that did not), the final score (median [IQR]) and the hyper-parameters used."""
-    first = next(iter(results.values()))
-    head = (f"{task.name}: target {task.score_name} ≥ {task.target:g} ({'first evaluation' if task.criterion == 'first' else f'held for {task.hold:.0%} of the budget'}); "
-            f"budget {task.to_units(_budget(task)):.0f} {task.unit}, {task.batch} roll-outs per iteration; seeds {first.seeds}")
-    rows = [head, f"  {'method':<19} {'reached':>7}  {'to reach, median [IQR] (' + task.unit + ')':<36} "
-                  f"{'final ' + task.score_name + ', median [IQR]':<40} hyper-parameters"]
-    for name, res in results.items():
-        r25, r50, r75 = _iqr(res.reached)
-        f25, f50, f75 = _iqr(res.finals)
-        reach = f"{_fmt(r50, fmt)} [{_fmt(r25, fmt)}, {_fmt(r75, fmt)}]"
-        final = f"{_fmt(f50, fmt)} [{_fmt(f25, fmt)}, {_fmt(f75, fmt)}]"
-        n_ok = int(np.isfinite(res.reached).sum())
-        rows.append(f"  {name:<19} {n_ok:>3}/{len(res.runs):<3}  {reach:<36} {final:<40} {res.hyper}")
-    return "\n".join(rows)
-
-
 # ----------------------------------------------------------------------------- the tasks
 def _start_state_features(x0: np.ndarray) -> np.ndarray:
     """eNAC's critic features ``[x₀, x₀²]``: the family of the GPOMDP state baseline
@@ -804,10 +785,11 @@ def load_results(path=RESULTS_FILE) -> tuple[dict, dict[str, dict[str, "MethodRe
     return entries, {k: results_from_json(e) for k, e in entries.items()}
 
 
-def verdict_table(entries: dict, v: dict) -> str:
-    """The comparison table of every task in :func:`verdict` ``v`` (``entries``: the tasks' JSON entries
-    for names, targets and units): per method the seeds that reached the target and the budget to
-    reach it, median [IQR] (∞: the quartile's seed did not reach it), and the final score, median [IQR]."""
+def verdict_table(entries: dict, v: dict, hyper: bool = False) -> str:
+    """The comparison table of every task in :func:`verdict` ``v`` (``entries``: the tasks' JSON entries,
+    :func:`results_to_json`, for names, targets and units): per method the seeds that reached the target
+    and the budget to reach it, median [IQR] (∞: the quartile's seed did not reach it), and the final
+    score, median [IQR]; with ``hyper`` also the tuned hyper-parameters."""
     rows = []
     for key, ver in v.items():
         e = entries[key]
@@ -815,10 +797,12 @@ def verdict_table(entries: dict, v: dict) -> str:
         seeds = next(iter(e["methods"].values()))["protocol"].get("seeds", "?")
         rows.append(f"{e['name']}: {e['score_name']} ≥ {e['target']:g} ({crit}); budget {e['budget']:.0f} {e['unit']}, "
                     f"{e['batch']} roll-outs per iteration; seeds {seeds}; best: {ver['best']}")
-        rows.append(f"  {'method':<19} {'reached':>7}  {'to reach, median [IQR] (' + e['unit'] + ')':<34} {'final, median [IQR]'}")
+        rows.append((f"  {'method':<19} {'reached':>7}  {'to reach, median [IQR] (' + e['unit'] + ')':<34} {'final, median [IQR]':<26}"
+                     + (" hyper-parameters" if hyper else "")).rstrip())
         for m, d in ver["methods"].items():
             r, f = d["reach_q"], d["final_q"]
             reach = f"{_fmt(r[1], '{:.4g}')} [{_fmt(r[0], '{:.4g}')}, {_fmt(r[2], '{:.4g}')}]"
-            rows.append(f"  {m:<19} {d['reached']:>3}/{d['seeds']:<3}  {reach:<34} "
-                        f"{_fmt(f[1], '{:.3g}')} [{_fmt(f[0], '{:.3g}')}, {_fmt(f[2], '{:.3g}')}]")
+            final = f"{_fmt(f[1], '{:.3g}')} [{_fmt(f[0], '{:.3g}')}, {_fmt(f[2], '{:.3g}')}]"
+            rows.append((f"  {m:<19} {d['reached']:>3}/{d['seeds']:<3}  {reach:<34} {final:<26}"
+                         + (f" {e['methods'][m]['hyper']}" if hyper else "")).rstrip())
     return "\n".join(rows)
