@@ -230,6 +230,8 @@ def verdict(tasks: dict, results: dict, seeds, facts: dict) -> None:
                   f"final {f[1]:.3g} [{f[0]:.3g}, {f[2]:.3g}]")
         for pair, d in entry["speedup"].items():
             slow, fast = pair.split("/")
+            if not np.isfinite(d["ratio"]):  # the natural gradient's median seed did not reach the target
+                continue
             print(f"    {fast} needs {'≥ ' if d['lower_bound'] else ''}{d['ratio']:.3g}× fewer {task.unit} than {slow} (median budgets to reach)")
 
 

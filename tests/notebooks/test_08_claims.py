@@ -214,26 +214,40 @@ def _reached_by_hand(entry, run):
 
 
 def test_the_comparison_protocol_is_fair(lecture, stored):
-    assert {"well", "ill", "cartpole", "swingup"} <= set(stored) <= set(ORDER)
+    assert set(stored) == set(ORDER)
+    edges, widened = [], 0
     for key, entry in stored.items():
         seeds = None
         for m, d in entry["methods"].items():
             p = d["protocol"]
             assert not p["quick"] and len(p["seeds"]) >= 10 and not set(p["seeds"]) & set(p["tuning_seeds"]), (key, m)
+            assert p["tuning_seeds"] == [100, 101] and p["extend"] == 2
             assert [r["seed"] for r in d["runs"]] == p["seeds"]
             seeds = seeds or p["seeds"]
             assert p["seeds"] == seeds                                   # every method on the same seeds
-            assert d["hyper"] in [t["hyper"] for t in d["tuning"]]       # the tuned value comes from the grid
-            grid = p["grids"][m]                                         # the edge list the notebook's caveat quotes
-            at_edge = any(len(v) > 1 and d["hyper"][h] in (min(v), max(v)) for h, v in grid.items())
-            assert ([key, m] in lecture["cmp_tuned_at_edge"]) == at_edge, (key, m)
-        # vanilla's step, on which the LQR verdicts rest, is inside its grid
-        if key in ("well", "ill"):
-            assert [key, "vanilla"] not in lecture["cmp_tuned_at_edge"]
+            tried = [t["hyper"] for t in d["tuning"]]
+            assert d["hyper"] in tried                                   # the tuned value is one that was tried
+            best = min(d["tuning"], key=lambda t: (float(t["reach"]), -float(t["final"])))
+            assert best["hyper"] == d["hyper"]                           # ... and the best of them
+            # the values tried: the starting grid, and beyond each edge at most `extend` more (comparison.tune)
+            for h, start in p["grids"][m].items():
+                values = sorted({t[h] for t in tried})
+                assert set(start) <= set(values)
+                assert sum(v < min(start) for v in values) <= 2 and sum(v > max(start) for v in values) <= 2
+            widened += any(len({t[h] for t in tried}) > len(start) for h, start in p["grids"][m].items())
+            at_edge = [h for h in p["grids"][m] if len({t[h] for t in tried}) > 1
+                       and d["hyper"][h] in (min(t[h] for t in tried), max(t[h] for t in tried))]
+            if at_edge:
+                edges.append([key, m])
         assert set(entry["methods"]) == set(C.METHODS)
+    assert lecture["cmp_tuned_at_edge"] == edges == []                  # "no tuned value is still at an edge"
+    # vanilla's step, on which the LQR verdicts rest, is inside the values tried
+    assert ["well", "vanilla"] not in edges and ["ill", "vanilla"] not in edges
+    assert lecture["cmp_widened"] == widened
 
 
-@pytest.mark.parametrize("key, method, seed", [("ill", "NPG", 3), ("well", "vanilla", 0), ("swingup", "vanilla", 1)])
+@pytest.mark.parametrize("key, method, seed", [("ill", "NPG", 3), ("well", "vanilla", 0), ("swingup", "vanilla", 1),
+                                              ("throw", "eNAC", 2)])
 def test_stored_runs_reproduce_exactly(stored, key, method, seed):
     """Determinism is the provenance: the stored curve is what comparison.run_method gives today."""
     make, _ = _benchmark().TASKS[key]
@@ -256,7 +270,7 @@ def test_the_verdict_counts_and_medians(lecture, stored):
             units = np.array([np.inf if r is None else r / (entry["rollout_steps"] or 1) for r in reached])
             med = float(np.median(units))                                 # ∞ when a middle seed did not reach it
             assert lecture["cmp_reach_median"][key][m] == (med if np.isinf(med) else pytest.approx(med, rel=1e-12))
-    assert lecture["cmp_seeds"] == list(range(10)) and lecture["cmp_tuning_seeds"] == [100]
+    assert lecture["cmp_seeds"] == list(range(10)) and lecture["cmp_tuning_seeds"] == [100, 101]
 
 
 def test_the_lqr_condition_numbers(lecture):
@@ -282,13 +296,35 @@ def test_the_swing_up_is_learned_by_at_least_eight_seeds_of_one_method(lecture, 
     r = lecture["cmp_reached"]["swingup"]
     assert min(r["finite differences"], r["random search"], r["vanilla"]) >= 8   # "by FD, random search and vanilla alike"
     assert r["NPG"] < n and r["eNAC"] == 0                                       # "NPG on fewer seeds and eNAC on none"
-    # eNAC's unknowns: K = 3 weights, J, and the critic [x₀, x₀²] on the 3 observations; 12 roll-outs per iteration
-    import gymnasium as gym
-    import course.policy_gradient.envs as course_envs
-    gym.register_envs(course_envs)
-    n_obs = gym.make("course/PendulumSwingUp-v0").observation_space.shape[0]
-    assert lecture["cmp_swingup_enac_unknowns"] == [3 + 1 + 2 * n_obs, 12]
-    assert lecture["cmp_swingup_enac_unknowns"][0] > 0.75 * lecture["cmp_swingup_enac_unknowns"][1]   # "nearly as many"
+    # NPG's tuning: the quoted table is the stored one, and its best two KL bounds nearly tie on the tuning seeds
+    tuning = stored["swingup"]["methods"]["NPG"]["tuning"]
+    assert lecture["cmp_swingup_npg_tuning"] == [[t["hyper"]["epsilon"], float(t["final"])] for t in tuning]
+    assert all(np.isinf(float(t["reach"])) for t in tuning)                     # no bound reached it on both tuning seeds
+    finals = sorted((f for _, f in lecture["cmp_swingup_npg_tuning"]), reverse=True)
+    assert finals[0] - finals[1] <= 0.05                                          # "a near tie"
+
+
+def test_throw_is_learned_and_the_natural_gradient_does_not_win_it(lecture, stored):
+    r = lecture["cmp_reached"]["throw"]
+    best, n = lecture["cmp_throw_best"]
+    assert n == r[best] == max(r.values()) and best == "vanilla" and n >= 8     # vanilla GPOMDP, nearly every seed
+    assert r["NPG"] < n and r["eNAC"] < n                                         # the natural gradient on fewer
+    assert r["eNAC"] >= r["NPG"]                                                  # one step per roll-out: eNAC no worse
+    assert r["finite differences"] == 0
+    assert stored["throw"]["rollout_steps"] == 1                                  # one throw per roll-out
+
+
+def test_enacs_direction_on_cartpole_is_noise_and_the_gradient_factor_is_why(lecture):
+    # the notebook's medians are the function's (seed 0); the ordering the verdict states holds on another seed too
+    for seed, quoted in ((0, lecture["cmp_cartpole_cosines"]), (5, None)):
+        cos = {k: float(np.median(v)) for k, v in C.direction_cosines(C.cartpole_task(), n_reference=4000, n_repeats=40, seed=seed).items()}
+        if quoted is not None:
+            assert quoted == pytest.approx(cos, rel=1e-12)
+        assert cos["NPG"] > 0.25                                                  # NPG's direction points the right way
+        assert abs(cos["eNAC"]) < 0.15                                            # eNAC's is uncorrelated with it
+        assert cos["eNAC's Fisher, GPOMDP's gradient"] > cos["eNAC"] + 0.1        # swapping in GPOMDP's gradient helps:
+        assert cos["eNAC's Fisher, GPOMDP's gradient"] > 0.4 * cos["NPG"]         # "recovers much of NPG's cosine"
+        assert cos["per-step Fisher, eNAC's gradient"] < 0.5 * cos["NPG"]         # the per-step Fisher "recovers little"
 
 
 def test_the_lqr_speedups_from_the_raw_runs(lecture, stored):
@@ -337,9 +373,11 @@ def test_on_the_well_conditioned_lqr_vanilla_is_at_least_as_good(lecture):
     assert k["H"] == pytest.approx(k["FinvH"], rel=0.05)                      # "nearly equal": nothing to correct
     assert r["vanilla"] == 10 and r["NPG"] < 10 and r["eNAC"] < 10            # every seed; the natural ones on fewer
     assert med["vanilla"] < med["NPG"] and med["vanilla"] < med["eNAC"]       # and later
-    for key in ("well", "ill"):                                              # FD and random search: no seed, above 1 %
-        assert lecture["cmp_reached"][key]["finite differences"] == lecture["cmp_reached"][key]["random search"] == 0
+    for key in ("well", "ill"):               # FD on no seed, random search on at most a few; median final gaps above 1 %
+        assert lecture["cmp_reached"][key]["finite differences"] == 0 and lecture["cmp_reached"][key]["random search"] <= 2
         assert gap[key]["finite differences"] > 0.01 and gap[key]["random search"] > 0.01
+        assert lecture["cmp_reached"][key]["eNAC"] >= lecture["cmp_reached"][key]["NPG"]   # eNAC as often as NPG on the LQR
+    assert lecture["cmp_reached"]["ill"]["random search"] == 0
 
 
 def test_the_cartpole_guess_rate_reproduces(lecture):
@@ -353,7 +391,7 @@ def test_the_cartpole_guess_rate_reproduces(lecture):
 def test_on_cartpole_random_search_is_as_good_as_anything(lecture):
     r, med = lecture["cmp_reached"]["cartpole"], lecture["cmp_reach_median"]["cartpole"]
     assert r["random search"] >= 8 and med["random search"] == min(med.values())   # nearly every seed, smallest median
-    assert r["finite differences"] == 10                                           # every seed
+    assert r["finite differences"] >= 8                                            # nearly every seed too
     assert 4 <= r["NPG"] <= 6 and r["vanilla"] <= 2 and r["eNAC"] <= 2             # about half; hardly any
     assert r["NPG"] > r["vanilla"]                                                  # "more seeds than vanilla"
 
@@ -371,11 +409,9 @@ def test_every_lecture_claim_is_tested(lecture):
         "enac_rel_error_1000", "enac_roll_outs", "enac_critic_rms", "enac_critic_worst_1000", "enac_critic_slope",
         "enac_constant_rms_1000", "npg_rms_1000",
         "cmp_seeds", "cmp_tuning_seeds", "cmp_reached", "cmp_reach_median", "cmp_speedup", "cmp_kappa", "cmp_final_gap", "cmp_ill_vanilla_tuning", "cmp_tuned_at_edge",
+        "cmp_widened", "cmp_cartpole_guess_rate", "cmp_cartpole_cosines", "cmp_swingup_target", "cmp_swingup_best",
+        "cmp_swingup_npg_tuning", "cmp_throw_best",
     }
-    if "cartpole" in lecture["cmp_reached"]:
-        tested |= {"cmp_cartpole_guess_rate"}
-    if "swingup" in lecture["cmp_reached"]:
-        tested |= {"cmp_swingup_target", "cmp_swingup_best", "cmp_swingup_enac_unknowns"}
     assert set(lecture) == tested
 
 
