@@ -332,13 +332,13 @@ def test_the_lqr_speedups_from_the_raw_runs(lecture, stored):
         entry = stored[key]
         med = {m: float(np.median([np.inf if r["reached"] is None else r["reached"] / entry["rollout_steps"] for r in d["runs"]]))
                for m, d in entry["methods"].items()}
+        # quoted where the natural gradient's median seed reached the gap
+        assert set(lecture["cmp_speedup"][key]) == {f"vanilla/{m}" for m in ("NPG", "eNAC") if np.isfinite(med[m])}
         for pair, ratio in lecture["cmp_speedup"][key].items():
             slow, fast = pair.split("/")
-            if np.isinf(med[fast]):
-                assert np.isnan(ratio)
-            else:  # a slow median that never reached is replaced by the budget (a lower bound)
-                expect = (entry["budget"] if np.isinf(med[slow]) else med[slow]) / med[fast]
-                assert ratio == pytest.approx(expect, rel=1e-9)
+            # a slow median that never reached is replaced by the budget (a lower bound)
+            expect = (entry["budget"] if np.isinf(med[slow]) else med[slow]) / med[fast]
+            assert ratio == pytest.approx(expect, rel=1e-9)
 
 
 def test_the_lqr_final_gaps_from_the_raw_runs(lecture, stored):
