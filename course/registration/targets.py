@@ -12,11 +12,15 @@ answers back.
 
 from __future__ import annotations
 
+import ctypes
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
+import pykdtree
+from pykdtree.kdtree import KDTree
 from scipy.spatial import cKDTree
 
 from ._validation import as_array, as_count, as_points, point_spread
@@ -28,7 +32,27 @@ __all__ = ["Frame", "Correspondences", "NearestState", "Target", "SurfaceTarget"
 
 NEEDS = ("points", "normals", "curvatures")
 NEAREST_CANDIDATES = 4  # K of PointCloudTarget.nearest
-PARALLEL_QUERY = 2048   # queries of at least this many points use all cores
+KDTREE_LEAFSIZE = 16    # pykdtree's default
+BOUND_SLACK = 1 + 8 * np.finfo(float).eps  # _query: the bound asked of the tree, relative
+PARALLEL_QUERY = 16384  # queries of at least this many points run on every core (pykdtree's OpenMP default)
+
+
+def _pykdtree_openmp() -> ctypes.CDLL | None:
+    """The OpenMP runtime that pykdtree's wheel bundles (already loaded with it; ``pykdtree.libs`` of a
+    manylinux wheel, ``.dylibs`` of a macOS one), or None where none is found (then queries use
+    OpenMP's default thread count)."""
+    root = Path(pykdtree.__file__).parent
+    for lib in sorted(root.parent.glob("pykdtree.libs/lib*omp*")) + sorted(root.glob(".dylibs/lib*omp*")):
+        try:
+            omp = ctypes.CDLL(str(lib))
+        except OSError:
+            continue
+        if hasattr(omp, "omp_get_max_threads") and hasattr(omp, "omp_set_num_threads"):
+            return omp
+    return None
+
+
+_OPENMP = _pykdtree_openmp()
 
 
 @dataclass(frozen=True)
@@ -252,17 +276,19 @@ class PointCloudTarget(Target):
         self._normals, self._curvatures, self._directions = normals, curvatures, directions
         self.k = as_count(k, "k", minimum=3)
         self.cache_neighbours = bool(cache_neighbours)
-        # Sliding-midpoint splits without shrinking nodes to the data: measured 2.2x faster than
-        # scipy's default (balanced, compact) for the first queries of a 10-degree start, when source
-        # points lie far from the target compared with its spacing (32k queries, 200k target: 94 vs
-        # 211 ms), and 1.9x faster to build; queries near convergence are about as fast.
-        self._tree = cKDTree(self.points, leafsize=32, balanced_tree=False, compact_nodes=False)
+        self._kdtree = KDTree(self.points, leafsize=KDTREE_LEAFSIZE)  # nearest-neighbour queries (_query)
         self._padded = np.vstack([self.points, np.full((1, 3), np.inf)])  # index m: "no point"
         sample = self.points[:: max(1, m // 64)]
-        self._spacing = float(np.median(self._tree.query(sample, k=2)[0][:, 1]))  # typical point spacing
+        self._spacing = float(np.median(self._query(sample, 2, np.inf)[0][:, 1]))  # typical point spacing
 
     def __len__(self) -> int:
         return len(self.points)
+
+    @cached_property
+    def _tree(self) -> cKDTree:
+        """scipy's KD-tree of the points, built on first use: the k-neighbourhoods of normal and curvature
+        estimation (:mod:`~course.registration.estimation`)."""
+        return cKDTree(self.points)
 
     @property
     def normals(self) -> np.ndarray:
@@ -377,10 +403,26 @@ class PointCloudTarget(Target):
         return min(NEAREST_CANDIDATES, len(self.points))
 
     def _query(self, x: np.ndarray, k: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
-        """KD-tree query: distances and indices (n, k) of the k nearest within ``bound``; on all cores for
-        large queries (scipy starts its threads per call: not worth it for a few points; a helper thread
-        kept alive and fed chunks of rows measured slower, as every query call costs ~0.2 ms here)."""
-        d, j = self._tree.query(x, k=k, distance_upper_bound=bound, workers=-1 if len(x) >= PARALLEL_QUERY else 1)
+        """KD-tree query (pykdtree): distances and indices (n, k) of the k nearest target points within
+        ``bound`` (inf and m beyond it). The tree compares squared distances with the squared bound, so it
+        is asked for a bound a few ulps larger and the callers' own comparisons decide at the bound.
+
+        Queries of fewer than :data:`PARALLEL_QUERY` points run in the calling thread: waking OpenMP's
+        second thread costs more than it saves there, and much more when the other core is busy (load 6
+        on 2 cores, min of 15: 50 points 0.08 ms on one thread, 4.9 ms on two; 3861 points 3.3 vs 4.1 ms;
+        32400 points against 200k, 141 ms either way). The thread count is set for this call only and
+        put back (an OpenMP setting of the calling thread)."""
+        bound = bound * BOUND_SLACK
+        if _OPENMP is None or len(x) >= PARALLEL_QUERY:
+            d, j = self._kdtree.query(x, k=k, distance_upper_bound=bound)
+        else:
+            threads = _OPENMP.omp_get_max_threads()
+            _OPENMP.omp_set_num_threads(1)
+            try:
+                d, j = self._kdtree.query(x, k=k, distance_upper_bound=bound)
+            finally:
+                _OPENMP.omp_set_num_threads(threads)
+        j = j.astype(np.intp)  # uint32 from the tree
         return (d[:, None], j[:, None]) if k == 1 else (d, j)
 
     def correspondences(self, x, max_distance=np.inf, need="normals", state=None, frame=IDENTITY):
@@ -409,7 +451,7 @@ class PointCloudTarget(Target):
         return corr
 
     def nearest_distance(self, x, frame=IDENTITY):
-        return self._tree.query(frame.to_world(x), k=1, workers=-1)[0] / frame.scale
+        return self._query(frame.to_world(x), 1, np.inf)[0][:, 0] / frame.scale
 
     def normals_at(self, corr, frame=IDENTITY):
         if corr.normal is not None:

@@ -4,6 +4,7 @@ answer alike, in any frame."""
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 from course.registration import PointCloudTarget, Sphere, SurfaceTarget, find_correspondences
 from course.registration.targets import Frame
@@ -21,6 +22,31 @@ def test_cached_nearest_neighbours_are_exact():
         d_ref, j_ref = ref.query(x)
         assert np.array_equal(j, j_ref)
         assert np.allclose(d, d_ref, atol=1e-15)
+
+
+def test_kd_tree_queries_are_exact_at_the_bound_and_on_every_thread_count():
+    """The KD-tree (pykdtree) gives the brute-force neighbours, k = 1 and the K candidates of the cache,
+    in one thread (small queries) and on every core (large ones); a pair exactly at the distance bound
+    is found (correspondences keep ‖x − y‖ <= max_distance)."""
+    from course.registration.targets import NEAREST_CANDIDATES as K, PARALLEL_QUERY
+    rng = np.random.default_rng(6)
+    pts = rng.random((400, 3))
+    target = PointCloudTarget(pts)
+    for n in (50, PARALLEL_QUERY + 10):
+        x = rng.random((n, 3)) * 1.2 - 0.1
+        for k, bound in ((1, np.inf), (1, 0.06), (K, 0.12)):
+            d, j = target._query(x, k, bound)
+            dist = cdist(x, pts)  # brute force
+            ref = np.argsort(dist, axis=1)[:, :k]
+            d_ref = np.take_along_axis(dist, ref, axis=1)
+            found = d_ref <= bound
+            assert np.array_equal(np.isfinite(d), found)
+            assert np.array_equal(j[found], ref[found]) and np.all(j[~found] == len(pts))
+            assert np.allclose(d[found], d_ref[found], rtol=1e-15, atol=0)
+    grid = np.stack(np.meshgrid(*3 * [np.arange(4.0)], indexing="ij"), axis=-1).reshape(-1, 3)
+    at_bound = grid[:5] + [0.25, 0.0, 0.0]  # exactly 0.25 from its nearest grid point
+    d, j, _ = PointCloudTarget(grid).nearest(at_bound, max_distance=0.25)
+    assert np.array_equal(d, np.full(5, 0.25)) and np.array_equal(j, np.arange(5))
 
 
 def test_max_distance_and_normals():
