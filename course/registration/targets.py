@@ -205,7 +205,7 @@ class NearestState:
     certificate, the row was queried for its nearest point only); ``margin2`` (n,) the squared
     distance a point may move with its nearest candidate unchanged; ``sample`` the positions of every
     16th point at the last call and ``step2`` their median squared move then (NaN before a second
-    call), from which the next move is predicted.
+    call), from which the next move is predicted; ``certified`` whether any row holds K candidates.
 
     Every row is a fact about the target at the row's reference position, whichever call wrote it, so
     the arrays are updated in place (a state handed to a line-search trial stays valid for the loop)."""
@@ -216,9 +216,22 @@ class NearestState:
     margin2: np.ndarray
     sample: np.ndarray
     step2: float = np.nan
+    certified: bool = False  # some row holds K candidates (before that every row is queried again)
 
 
 SAMPLE_EVERY = 16  # NearestState.sample: the rows whose moves predict the next one
+
+
+def _median(a: np.ndarray) -> float:
+    """``np.median`` of a 1-d array (the same value) by partitioning: ~7x faster on the few hundred
+    sampled moves of :class:`NearestState`."""
+    h = len(a) // 2
+    if not len(a):
+        return np.nan
+    if len(a) % 2:
+        return float(np.partition(a, h)[h])
+    part = np.partition(a, (h - 1, h))
+    return float((part[h - 1] + part[h]) / 2)
 
 
 def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
@@ -341,13 +354,16 @@ class PointCloudTarget(Target):
             n, K = len(x), self._k_candidates
             state = NearestState(x.copy(), np.full((n, K), m), np.full(n, -np.inf), np.full(n, -1.0),
                                  x[::SAMPLE_EVERY].copy())
-            idx = self._requery(x, np.arange(n), state, max_distance, 1)
+            idx = self._requery(x, None, state, max_distance, 1)
             return idx, state
         sample = x[::SAMPLE_EVERY]
         step = sample - state.sample
-        step2 = float(np.median(np.einsum("ij,ij->i", step, step)))
+        step2 = _median(np.einsum("ij,ij->i", step, step))
         predicted2 = step2 * min(1.0, step2 / state.step2) if state.step2 > 0 else step2
         state.sample[...], state.step2 = sample, step2
+        k = self._k_candidates if predicted2 < self._spacing**2 else 1
+        if not state.certified:  # no row has a certificate: all are queried again
+            return self._requery(x, None, state, max_distance, k), state
         moved = x - state.reference
         delta2 = np.einsum("ij,ij->i", moved, moved)
         idx = state.candidates[:, 0].copy()
@@ -368,19 +384,20 @@ class PointCloudTarget(Target):
             none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
             idx[cert] = np.where(is_candidate, best, m)
             rest = np.concatenate([rest, cert[~(is_candidate | none_within)]])
-        if rest.size:
-            # moves above the target's spacing: no certificate would hold at the next call
-            k = self._k_candidates if predicted2 < self._spacing**2 else 1
+        if rest.size:  # k = 1 for moves above the target's spacing: no certificate would hold at the next call
             idx[rest] = self._requery(x, rest, state, max_distance, k)
         return idx, state
 
-    def _requery(self, x: np.ndarray, rows: np.ndarray, state: NearestState, max_distance: float,
+    def _requery(self, x: np.ndarray, rows: np.ndarray | None, state: NearestState, max_distance: float,
                  k: int) -> np.ndarray:
-        """KD-tree query of x[rows]: with k > 1 for k candidates within twice ``max_distance`` (a
-        certificate for later calls), with k = 1 for the nearest point within ``max_distance`` (no
-        certificate: the rows are queried again next time). Updates the state's rows in place and
-        returns their nearest indices."""
-        xr = np.take(x, rows, axis=0)
+        """KD-tree query of x[rows] (``rows`` None: all): with k > 1 for k candidates within twice
+        ``max_distance`` (a certificate for later calls), with k = 1 for the nearest point within
+        ``max_distance`` (no certificate: the rows are queried again next time). Updates the state's rows
+        in place and returns their nearest indices."""
+        if rows is None:
+            rows, xr = slice(None), x
+        else:
+            xr = np.take(x, rows, axis=0)
         if k > 1:
             bound = 2 * max_distance
             d, j = self._query(xr, k, bound)
@@ -396,6 +413,7 @@ class PointCloudTarget(Target):
         if k < state.candidates.shape[1]:
             state.candidates[rows, k:] = len(self.points)
         state.clear[rows], state.margin2[rows] = clear, margin2
+        state.certified |= k > 1
         return j[:, 0]
 
     @property
