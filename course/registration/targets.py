@@ -373,12 +373,8 @@ class PointCloudTarget(Target):
         usable = np.isfinite(np.take(state.clear, check))  # rows queried with K candidates
         cert, rest = check[usable], check[~usable]
         if cert.size:  # np.take rather than fancy indexing: ~3x faster on these row selections
-            cand = np.take(state.candidates, cert, axis=0)
-            diff = np.take(self._padded, cand, axis=0) - np.take(x, cert, axis=0)[:, None, :]
-            dc = np.einsum("nkj,nkj->nk", diff, diff)
-            col = np.argmin(dc, axis=1)
-            best = np.take(cand.ravel(), col + cand.shape[1] * np.arange(len(cert)))
-            nearest = np.sqrt(np.take(dc.ravel(), col + dc.shape[1] * np.arange(len(cert))))
+            best, nearest2 = self._nearest_candidate(np.take(x, cert, axis=0), np.take(state.candidates, cert, axis=0))
+            nearest = np.sqrt(nearest2)
             certain = np.take(state.clear, cert) - np.sqrt(np.take(delta2, cert))
             is_candidate = nearest <= certain
             none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
@@ -387,6 +383,24 @@ class PointCloudTarget(Target):
         if rest.size:  # k = 1 for moves above the target's spacing: no certificate would hold at the next call
             idx[rest] = self._requery(x, rest, state, max_distance, k)
         return idx, state
+
+    def _nearest_candidate(self, x: np.ndarray, cand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each x_i the nearest of its candidates ``cand`` (r, K) (the first of equals, as argmin) and its
+        squared distance, a candidate column at a time: (r, 3) gathers and a running minimum (measured ~2x
+        faster than one (r, K, 3) gather and an argmin along the short axis)."""
+        best = cand[:, 0].copy()
+        diff = np.take(self._padded, best, axis=0)
+        diff -= x
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        for c in range(1, cand.shape[1]):
+            j = cand[:, c]
+            np.take(self._padded, j, axis=0, out=diff)
+            diff -= x
+            dc = np.einsum("ij,ij->i", diff, diff)
+            closer = dc < d2
+            np.copyto(d2, dc, where=closer)
+            np.copyto(best, j, where=closer)
+        return best, d2
 
     def _requery(self, x: np.ndarray, rows: np.ndarray | None, state: NearestState, max_distance: float,
                  k: int) -> np.ndarray:
