@@ -37,10 +37,14 @@ Wolfe search. Columns:
   can differ by an iteration (Open3D applies point-to-plane steps as small-angle Euler rotations, we
   apply the exponential map).
 
+Every ratio is taken against Open3D's calls timed in turns with that row's (round by round: ours,
+then Open3D's of the same kind; best of each), so that both see the same load on a shared machine;
+the Open3D rows print Open3D's times from rounds of its own, before ours.
+
 Between iterations our PointCloudTarget keeps each point's nearest target candidates and a radius
 that certifies them (PointCloudTarget.nearest); the row "no NN cache" turns that off. Open3D is
 optional: without it the peer columns are empty.
-Run:  python benchmarks/registration_vs_open3d.py [--quick]
+Run:  python benchmarks/registration_vs_open3d.py [--quick] [--pairs NAME ...] [--repeats N]
 """
 
 from __future__ import annotations
@@ -105,12 +109,15 @@ def make_pairs(quick: bool, rng: np.random.Generator, names=PAIRS):
     return out
 
 
-def best_time(fn, repeats: int) -> float:
-    best = np.inf
+def best_times(fns, repeats: int) -> list[float]:
+    """The best wall time of each function over ``repeats`` rounds, each round calling them in turn (so
+    that a shared machine's changing load weighs on all of them alike)."""
+    best = [np.inf] * len(fns)
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t0)
     return best
 
 
@@ -131,21 +138,20 @@ def ours_errors(src, target, T, max_dist, n_iter, reference, **kw):
     return np.asarray(r.history.rotation_error_deg), r.history.transformation
 
 
-def ours_whole(src, target, max_dist, n, repeats, cache=True, **kw):
-    """Build the target (KD-tree; normals and curvatures are given) and run n iterations."""
-    out = {}
-
-    def run():
-        out["r"] = register(src, fresh(target, cache), max_iterations=n, tolerance=0.0, max_distance=max_dist, **kw)
-
-    return best_time(run, repeats), out["r"].transformation
+def ours_whole(src, target, max_dist, n, cache=True, **kw):
+    """Build the target (KD-tree; normals and curvatures are given) and run n iterations: the pose."""
+    return register(src, fresh(target, cache), max_iterations=n, tolerance=0.0, max_distance=max_dist, **kw).transformation
 
 
-def ours_per_iteration(src, target, max_dist, repeats, **kw):
-    n1, n2 = MARGINAL
-    t = {n: best_time(lambda n=n: register(src, target, max_iterations=n, tolerance=0.0, max_distance=max_dist, **kw),
-                      repeats) for n in (n1, n2)}
-    return (t[n2] - t[n1]) / (n2 - n1)
+def ours_calls(src, target, max_dist, **kw):
+    """Calls of MARGINAL[0] and MARGINAL[1] iterations on a built target (for the time per iteration)."""
+    return [lambda n=n: register(src, target, max_iterations=n, tolerance=0.0, max_distance=max_dist, **kw)
+            for n in MARGINAL]
+
+
+def per_iteration(t1: float, t2: float) -> float:
+    """The marginal time per iteration from the times of calls of MARGINAL[0] and MARGINAL[1] iterations."""
+    return (t2 - t1) / (MARGINAL[1] - MARGINAL[0])
 
 
 # ---- Open3D ---------------------------------------------------------------------------------------
@@ -181,10 +187,9 @@ def o3d_errors(s, t, T, kind, max_dist, n_iter, reference):
     return np.asarray([rotation_error_deg(P, ref) for P in poses[: n_iter + 1]]), poses[: n_iter + 1]
 
 
-def o3d_per_iteration(s, t, kind, max_dist, repeats):
-    n1, n2 = MARGINAL
-    times = {n: best_time(lambda n=n: o3d_call(s, t, kind, max_dist, n), repeats) for n in (n1, n2)}
-    return (times[n2] - times[n1]) / (n2 - n1)
+def o3d_calls(s, t, kind, max_dist, n_whole):
+    """Calls of MARGINAL[0], MARGINAL[1] and n_whole iterations."""
+    return [lambda n=n: o3d_call(s, t, kind, max_dist, n) for n in (*MARGINAL, n_whole)]
 
 
 # ---- the table --------------------------------------------------------------------------------------
@@ -216,9 +221,10 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="smaller bunny target, fewer iterations and repeats")
     ap.add_argument("--pairs", nargs="+", choices=PAIRS, default=list(PAIRS), metavar="PAIR",
                     help=f"which pairs (default all: {', '.join(repr(p) for p in PAIRS)})")
+    ap.add_argument("--repeats", type=int, default=None, help="rounds of every timing (default 3, --quick 2)")
     args = ap.parse_args()
     rng = np.random.default_rng(2024)
-    repeats = 2 if args.quick else 3
+    repeats = args.repeats or (2 if args.quick else 3)
     budget = {"fast": 12, "slow": 40 if args.quick else 60}
     budget["half"] = budget["slow"] // 2
     print(f"# threshold {THRESHOLD_DEG:g} degree from a 10 degree start; times are the best of {repeats}; "
@@ -241,27 +247,30 @@ def main() -> None:
                 errs, poses = o3d_errors(s, t, T, kind, max_dist, n_it, reference)
                 it = settled_below(errs, THRESHOLD_DEG)
                 n_whole = n_it if it is None else max(it, 1)
-                whole = best_time(lambda: o3d_call(s, t, kind, max_dist, n_whole), repeats)
+                calls = o3d_calls(s, t, kind, max_dist, n_whole)
+                t1, t2, whole = best_times(calls, repeats)
                 final = o3d_call(s, t, kind, max_dist, n_whole)
-                peer[kind] = dict(ms=1e3 * o3d_per_iteration(s, t, kind, max_dist, repeats), poses=poses, n=n_whole,
-                                  whole=1e3 * whole)
-                print_row(f"Open3D {kind}", it, rotation_error_deg(poses[-1], T), peer[kind]["ms"], None,
-                          n_whole, peer[kind]["whole"], None, rotation_error_deg(final, T), None)
+                peer[kind] = dict(calls=calls, poses=poses, n=n_whole)
+                print_row(f"Open3D {kind}", it, rotation_error_deg(poses[-1], T), 1e3 * per_iteration(t1, t2), None,
+                          n_whole, 1e3 * whole, None, rotation_error_deg(final, T), None)
         for label, kind, kw, size, cache in OURS:
             n_it = budget[size]
             tgt = target if cache else fresh(target, cache=False)
             errs, poses = ours_errors(src, tgt, T, max_dist, n_it, reference, **kw)
             it = settled_below(errs, THRESHOLD_DEG)
-            ms = 1e3 * ours_per_iteration(src, tgt, max_dist, repeats, **kw)
             p = peer.get(kind)
             same_n = p is not None and size != "half"  # whole calls of Open3D's iteration count
             n_whole = p["n"] if same_n else (n_it if it is None else max(it, 1))
-            whole, final = ours_whole(src, target, max_dist, n_whole, repeats, cache, **kw)
+            ours = [*ours_calls(src, tgt, max_dist, **kw), lambda: ours_whole(src, target, max_dist, n_whole, cache, **kw)]
+            times = best_times(ours + (p["calls"] if p else []), repeats)  # in turns with Open3D's calls
+            ms = 1e3 * per_iteration(*times[:2])
+            whole, final = times[2], ours_whole(src, target, max_dist, n_whole, cache, **kw)
+            ratio = ms / (1e3 * per_iteration(*times[3:5])) if p else None
             same = None
             if p and SAME_STEP.get(kw["method"]) == kind and len(kw) == 1:
                 same = rotation_error_deg(poses[-1], p["poses"][-1])
-            print_row(label, it, rotation_error_deg(poses[-1], T), ms, ms / p["ms"] if p else None, n_whole,
-                      1e3 * whole, 1e3 * whole / p["whole"] if same_n else None, rotation_error_deg(final, T), same)
+            print_row(label, it, rotation_error_deg(poses[-1], T), ms, ratio, n_whole,
+                      1e3 * whole, whole / times[5] if same_n else None, rotation_error_deg(final, T), same)
     print(f"\n# {time.perf_counter() - t0:.0f} s in all")
 
 
