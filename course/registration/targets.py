@@ -34,7 +34,7 @@ NEEDS = ("points", "normals", "curvatures")
 NEAREST_CANDIDATES = 4  # K of PointCloudTarget.nearest
 KDTREE_LEAFSIZE = 16    # pykdtree's default
 BOUND_SLACK = 1 + 8 * np.finfo(float).eps  # _query: the bound asked of the tree, relative
-PARALLEL_QUERY = 16384  # queries of at least this many points run on every core (pykdtree's OpenMP default)
+PARALLEL_QUERY = 2048   # queries of at least this many points run on every core (pykdtree's OpenMP default)
 
 
 def _pykdtree_openmp() -> ctypes.CDLL | None:
@@ -439,11 +439,13 @@ class PointCloudTarget(Target):
         ``bound`` (inf and m beyond it). The tree compares squared distances with the squared bound, so it
         is asked for a bound a few ulps larger and the callers' own comparisons decide at the bound.
 
-        Queries of fewer than :data:`PARALLEL_QUERY` points run in the calling thread: waking OpenMP's
-        second thread costs more than it saves there, and much more when the other core is busy (load 6
-        on 2 cores, min of 15: 50 points 0.08 ms on one thread, 4.9 ms on two; 3861 points 3.3 vs 4.1 ms;
-        32400 points against 200k, 141 ms either way). The thread count is set for this call only and
-        put back (an OpenMP setting of the calling thread)."""
+        Queries of fewer than :data:`PARALLEL_QUERY` points run in the calling thread: on 2 cores, when the
+        other core is busy, waking OpenMP's second thread costs far more than it saves (load 6, min of 15:
+        50 points 0.08 ms on one thread, 4.9 ms on two; 500 points 0.37 vs 1.5 ms), and when it is free it
+        saves little (50 points 0.058 vs 0.053 ms; 500 points 0.35 vs 0.29 ms); larger queries gain more
+        on a free core than they lose on a busy one (3861 points against 4014: 3.3 ms on one thread, 2.0
+        free or 4.1 busy on two). The thread count is set for this call only and put back (an OpenMP
+        setting of the calling thread)."""
         bound = bound * BOUND_SLACK
         if _OPENMP is None or len(x) >= PARALLEL_QUERY:
             d, j = self._kdtree.query(x, k=k, distance_upper_bound=bound)
