@@ -300,8 +300,9 @@ class PointCloudTarget(Target):
     @cached_property
     def _tree(self) -> cKDTree:
         """scipy's KD-tree of the points, built on first use: the k-neighbourhoods of normal and curvature
-        estimation (:mod:`~course.registration.estimation`)."""
-        return cKDTree(self.points)
+        estimation (:mod:`~course.registration.estimation`; the tree the nearest-neighbour queries used
+        before pykdtree, so that neighbours tied in distance are chosen as before)."""
+        return cKDTree(self.points, leafsize=32, balanced_tree=False, compact_nodes=False)
 
     @property
     def normals(self) -> np.ndarray:
