@@ -12,11 +12,15 @@ answers back.
 
 from __future__ import annotations
 
+import ctypes
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
+import pykdtree
+from pykdtree.kdtree import KDTree
 from scipy.spatial import cKDTree
 
 from ._validation import as_array, as_count, as_points, point_spread
@@ -28,7 +32,27 @@ __all__ = ["Frame", "Correspondences", "NearestState", "Target", "SurfaceTarget"
 
 NEEDS = ("points", "normals", "curvatures")
 NEAREST_CANDIDATES = 4  # K of PointCloudTarget.nearest
-PARALLEL_QUERY = 2048   # queries of at least this many points use all cores
+KDTREE_LEAFSIZE = 16    # pykdtree's default
+BOUND_SLACK = 1 + 8 * np.finfo(float).eps  # _query: the bound asked of the tree, relative
+PARALLEL_QUERY = 2048   # queries of at least this many points run on every core (pykdtree's OpenMP default)
+
+
+def _pykdtree_openmp() -> ctypes.CDLL | None:
+    """The OpenMP runtime that pykdtree's wheel bundles (already loaded with it; ``pykdtree.libs`` of a
+    manylinux wheel, ``.dylibs`` of a macOS one), or None where none is found (then queries use
+    OpenMP's default thread count)."""
+    root = Path(pykdtree.__file__).parent
+    for lib in sorted(root.parent.glob("pykdtree.libs/lib*omp*")) + sorted(root.glob(".dylibs/lib*omp*")):
+        try:
+            omp = ctypes.CDLL(str(lib))
+        except OSError:
+            continue
+        if hasattr(omp, "omp_get_max_threads") and hasattr(omp, "omp_set_num_threads"):
+            return omp
+    return None
+
+
+_OPENMP = _pykdtree_openmp()
 
 
 @dataclass(frozen=True)
@@ -181,7 +205,7 @@ class NearestState:
     certificate, the row was queried for its nearest point only); ``margin2`` (n,) the squared
     distance a point may move with its nearest candidate unchanged; ``sample`` the positions of every
     16th point at the last call and ``step2`` their median squared move then (NaN before a second
-    call), from which the next move is predicted.
+    call), from which the next move is predicted; ``certified`` whether any row holds K candidates.
 
     Every row is a fact about the target at the row's reference position, whichever call wrote it, so
     the arrays are updated in place (a state handed to a line-search trial stays valid for the loop)."""
@@ -192,9 +216,22 @@ class NearestState:
     margin2: np.ndarray
     sample: np.ndarray
     step2: float = np.nan
+    certified: bool = False  # some row holds K candidates (before that every row is queried again)
 
 
 SAMPLE_EVERY = 16  # NearestState.sample: the rows whose moves predict the next one
+
+
+def _median(a: np.ndarray) -> float:
+    """``np.median`` of a 1-d array (the same value) by partitioning: ~7x faster on the few hundred
+    sampled moves of :class:`NearestState`."""
+    h = len(a) // 2
+    if not len(a):
+        return np.nan
+    if len(a) % 2:
+        return float(np.partition(a, h)[h])
+    part = np.partition(a, (h - 1, h))
+    return float((part[h - 1] + part[h]) / 2)
 
 
 def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
@@ -252,17 +289,20 @@ class PointCloudTarget(Target):
         self._normals, self._curvatures, self._directions = normals, curvatures, directions
         self.k = as_count(k, "k", minimum=3)
         self.cache_neighbours = bool(cache_neighbours)
-        # Sliding-midpoint splits without shrinking nodes to the data: measured 2.2x faster than
-        # scipy's default (balanced, compact) for the first queries of a 10-degree start, when source
-        # points lie far from the target compared with its spacing (32k queries, 200k target: 94 vs
-        # 211 ms), and 1.9x faster to build; queries near convergence are about as fast.
-        self._tree = cKDTree(self.points, leafsize=32, balanced_tree=False, compact_nodes=False)
+        self._kdtree = KDTree(self.points, leafsize=KDTREE_LEAFSIZE)  # nearest-neighbour queries (_query)
         self._padded = np.vstack([self.points, np.full((1, 3), np.inf)])  # index m: "no point"
         sample = self.points[:: max(1, m // 64)]
-        self._spacing = float(np.median(self._tree.query(sample, k=2)[0][:, 1]))  # typical point spacing
+        self._spacing = float(np.median(self._query(sample, 2, np.inf)[0][:, 1]))  # typical point spacing
 
     def __len__(self) -> int:
         return len(self.points)
+
+    @cached_property
+    def _tree(self) -> cKDTree:
+        """scipy's KD-tree of the points, built on first use: the k-neighbourhoods of normal and curvature
+        estimation (:mod:`~course.registration.estimation`; the tree the nearest-neighbour queries used
+        before pykdtree, so that neighbours tied in distance are chosen as before)."""
+        return cKDTree(self.points, leafsize=32, balanced_tree=False, compact_nodes=False)
 
     @property
     def normals(self) -> np.ndarray:
@@ -315,13 +355,16 @@ class PointCloudTarget(Target):
             n, K = len(x), self._k_candidates
             state = NearestState(x.copy(), np.full((n, K), m), np.full(n, -np.inf), np.full(n, -1.0),
                                  x[::SAMPLE_EVERY].copy())
-            idx = self._requery(x, np.arange(n), state, max_distance, 1)
+            idx = self._requery(x, None, state, max_distance, 1)
             return idx, state
         sample = x[::SAMPLE_EVERY]
         step = sample - state.sample
-        step2 = float(np.median(np.einsum("ij,ij->i", step, step)))
+        step2 = _median(np.einsum("ij,ij->i", step, step))
         predicted2 = step2 * min(1.0, step2 / state.step2) if state.step2 > 0 else step2
         state.sample[...], state.step2 = sample, step2
+        k = self._k_candidates if predicted2 < self._spacing**2 else 1
+        if not state.certified:  # no row has a certificate: all are queried again
+            return self._requery(x, None, state, max_distance, k), state
         moved = x - state.reference
         delta2 = np.einsum("ij,ij->i", moved, moved)
         idx = state.candidates[:, 0].copy()
@@ -331,30 +374,45 @@ class PointCloudTarget(Target):
         usable = np.isfinite(np.take(state.clear, check))  # rows queried with K candidates
         cert, rest = check[usable], check[~usable]
         if cert.size:  # np.take rather than fancy indexing: ~3x faster on these row selections
-            cand = np.take(state.candidates, cert, axis=0)
-            diff = np.take(self._padded, cand, axis=0) - np.take(x, cert, axis=0)[:, None, :]
-            dc = np.einsum("nkj,nkj->nk", diff, diff)
-            col = np.argmin(dc, axis=1)
-            best = np.take(cand.ravel(), col + cand.shape[1] * np.arange(len(cert)))
-            nearest = np.sqrt(np.take(dc.ravel(), col + dc.shape[1] * np.arange(len(cert))))
+            best, nearest2 = self._nearest_candidate(np.take(x, cert, axis=0), np.take(state.candidates, cert, axis=0))
+            nearest = np.sqrt(nearest2)
             certain = np.take(state.clear, cert) - np.sqrt(np.take(delta2, cert))
             is_candidate = nearest <= certain
             none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
             idx[cert] = np.where(is_candidate, best, m)
             rest = np.concatenate([rest, cert[~(is_candidate | none_within)]])
-        if rest.size:
-            # moves above the target's spacing: no certificate would hold at the next call
-            k = self._k_candidates if predicted2 < self._spacing**2 else 1
+        if rest.size:  # k = 1 for moves above the target's spacing: no certificate would hold at the next call
             idx[rest] = self._requery(x, rest, state, max_distance, k)
         return idx, state
 
-    def _requery(self, x: np.ndarray, rows: np.ndarray, state: NearestState, max_distance: float,
+    def _nearest_candidate(self, x: np.ndarray, cand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each x_i the nearest of its candidates ``cand`` (r, K) (the first of equals, as argmin) and its
+        squared distance, a candidate column at a time: (r, 3) gathers and a running minimum (measured ~2x
+        faster than one (r, K, 3) gather and an argmin along the short axis)."""
+        best = cand[:, 0].copy()
+        diff = np.take(self._padded, best, axis=0)
+        diff -= x
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        for c in range(1, cand.shape[1]):
+            j = cand[:, c]
+            np.take(self._padded, j, axis=0, out=diff)
+            diff -= x
+            dc = np.einsum("ij,ij->i", diff, diff)
+            closer = dc < d2
+            np.copyto(d2, dc, where=closer)
+            np.copyto(best, j, where=closer)
+        return best, d2
+
+    def _requery(self, x: np.ndarray, rows: np.ndarray | None, state: NearestState, max_distance: float,
                  k: int) -> np.ndarray:
-        """KD-tree query of x[rows]: with k > 1 for k candidates within twice ``max_distance`` (a
-        certificate for later calls), with k = 1 for the nearest point within ``max_distance`` (no
-        certificate: the rows are queried again next time). Updates the state's rows in place and
-        returns their nearest indices."""
-        xr = np.take(x, rows, axis=0)
+        """KD-tree query of x[rows] (``rows`` None: all): with k > 1 for k candidates within twice
+        ``max_distance`` (a certificate for later calls), with k = 1 for the nearest point within
+        ``max_distance`` (no certificate: the rows are queried again next time). Updates the state's rows
+        in place and returns their nearest indices."""
+        if rows is None:
+            rows, xr = slice(None), x
+        else:
+            xr = np.take(x, rows, axis=0)
         if k > 1:
             bound = 2 * max_distance
             d, j = self._query(xr, k, bound)
@@ -370,6 +428,7 @@ class PointCloudTarget(Target):
         if k < state.candidates.shape[1]:
             state.candidates[rows, k:] = len(self.points)
         state.clear[rows], state.margin2[rows] = clear, margin2
+        state.certified |= k > 1
         return j[:, 0]
 
     @property
@@ -377,10 +436,28 @@ class PointCloudTarget(Target):
         return min(NEAREST_CANDIDATES, len(self.points))
 
     def _query(self, x: np.ndarray, k: int, bound: float) -> tuple[np.ndarray, np.ndarray]:
-        """KD-tree query: distances and indices (n, k) of the k nearest within ``bound``; on all cores for
-        large queries (scipy starts its threads per call: not worth it for a few points; a helper thread
-        kept alive and fed chunks of rows measured slower, as every query call costs ~0.2 ms here)."""
-        d, j = self._tree.query(x, k=k, distance_upper_bound=bound, workers=-1 if len(x) >= PARALLEL_QUERY else 1)
+        """KD-tree query (pykdtree): distances and indices (n, k) of the k nearest target points within
+        ``bound`` (inf and m beyond it). The tree compares squared distances with the squared bound, so it
+        is asked for a bound a few ulps larger and the callers' own comparisons decide at the bound.
+
+        Queries of fewer than :data:`PARALLEL_QUERY` points run in the calling thread: on 2 cores, when the
+        other core is busy, waking OpenMP's second thread costs far more than it saves (load 6, min of 15:
+        50 points 0.08 ms on one thread, 4.9 ms on two; 500 points 0.37 vs 1.5 ms), and when it is free it
+        saves little (50 points 0.058 vs 0.053 ms; 500 points 0.35 vs 0.29 ms); larger queries gain more
+        on a free core than they lose on a busy one (3861 points against 4014: 3.3 ms on one thread, 2.0
+        free or 4.1 busy on two). The thread count is set for this call only and put back (an OpenMP
+        setting of the calling thread)."""
+        bound = bound * BOUND_SLACK
+        if _OPENMP is None or len(x) >= PARALLEL_QUERY:
+            d, j = self._kdtree.query(x, k=k, distance_upper_bound=bound)
+        else:
+            threads = _OPENMP.omp_get_max_threads()
+            _OPENMP.omp_set_num_threads(1)
+            try:
+                d, j = self._kdtree.query(x, k=k, distance_upper_bound=bound)
+            finally:
+                _OPENMP.omp_set_num_threads(threads)
+        j = j.astype(np.intp)  # uint32 from the tree
         return (d[:, None], j[:, None]) if k == 1 else (d, j)
 
     def correspondences(self, x, max_distance=np.inf, need="normals", state=None, frame=IDENTITY):
@@ -409,7 +486,7 @@ class PointCloudTarget(Target):
         return corr
 
     def nearest_distance(self, x, frame=IDENTITY):
-        return self._tree.query(frame.to_world(x), k=1, workers=-1)[0] / frame.scale
+        return self._query(frame.to_world(x), 1, np.inf)[0][:, 0] / frame.scale
 
     def normals_at(self, corr, frame=IDENTITY):
         if corr.normal is not None:
