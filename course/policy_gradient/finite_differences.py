@@ -16,7 +16,7 @@ from __future__ import annotations
 from typing import Callable, Literal
 
 import numpy as np
-import scipy.stats
+import scipy  # scipy.stats is imported on first use (scipy's own lazy subpackages)
 
 from ._validation import count, generator, number, option, real_array
 from .trajectories import GradientEstimate, Trajectories

@@ -30,8 +30,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
+import scipy  # scipy.linalg, scipy.optimize are imported on first use (scipy's own lazy subpackages)
 
 from ._validation import count, generator, matrix, number, option, real_array
 from .policies import LinearGaussianPolicy, Policy

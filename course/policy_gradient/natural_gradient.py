@@ -21,8 +21,7 @@ from dataclasses import dataclass
 from typing import Callable, Literal
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse.linalg
+import scipy  # scipy.linalg, scipy.sparse.linalg are imported on first use (scipy's own lazy subpackages)
 
 from ..line_search import LineSearchResult, backtracking_armijo
 from ._validation import count, number, option, real_array

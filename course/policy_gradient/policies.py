@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
-import scipy.special
+import scipy  # scipy.special is imported on first use (scipy's own lazy subpackages)
 
 from ._validation import count, gain_matrix, generator, matrix, real_array
 

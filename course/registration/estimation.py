@@ -12,10 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from .._lazy import deferred
 from ._validation import as_count, as_points, as_vector
 from .surfaces import height_field_geometry, tangent_basis
+
+cKDTree = deferred("scipy.spatial", "cKDTree")  # from scipy.spatial import cKDTree, on first use
 
 __all__ = [
     "CurvatureEstimate",

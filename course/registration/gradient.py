@@ -12,9 +12,12 @@ For the objective F = Σ ‖x_i − y_i‖² (y_i foot points, f_i = x_i − y_i
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 
+from .._lazy import deferred
 from .motion import hat
+
+# from scipy.linalg import cho_factor, cho_solve, on first use
+cho_factor, cho_solve = deferred("scipy.linalg", "cho_factor"), deferred("scipy.linalg", "cho_solve")
 
 __all__ = ["motion_matrix", "objective_gradient", "steepest_descent_direction"]
 

@@ -10,12 +10,14 @@ H = Σ h_i h_iᵀ, h_i = (n_i, x_i × n_i).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import eigh
-from scipy.spatial.transform import Rotation
 
+from .._lazy import deferred
 from ._validation import as_array, as_points
 from .gradient import motion_matrix, objective_gradient, steepest_descent_direction
 from .newton import plane_rows
+
+# from scipy.linalg import eigh; from scipy.spatial.transform import Rotation, on first use
+eigh, Rotation = deferred("scipy.linalg", "eigh"), deferred("scipy.spatial.transform", "Rotation")
 
 __all__ = [
     "best_rigid_motion",

@@ -10,10 +10,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import polar
-from scipy.spatial.transform import Rotation
 
+from .._lazy import deferred
 from ._validation import as_points, as_vector
+
+# from scipy.linalg import polar; from scipy.spatial.transform import Rotation, on first use
+polar, Rotation = deferred("scipy.linalg", "polar"), deferred("scipy.spatial.transform", "Rotation")
 
 __all__ = [
     "hat",

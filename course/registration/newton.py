@@ -34,10 +34,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import eigh
 
+from .._lazy import deferred
 from .motion import hat
 from .squared_distance import coefficients_from_curvature
+
+eigh = deferred("scipy.linalg", "eigh")  # from scipy.linalg import eigh, on first use
 
 __all__ = [
     "ObservableSolve",

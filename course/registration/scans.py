@@ -14,12 +14,14 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from .._lazy import deferred
 from ._validation import as_count, as_points, as_real, as_vector
 from .estimation import estimate_curvatures, mesh_vertex_normals
 from .surfaces import Surface, orient_right_handed, tangent_basis
 from .targets import PointCloudTarget
+
+Rotation = deferred("scipy.spatial.transform", "Rotation")  # from scipy.spatial.transform import Rotation, on first use
 
 __all__ = [
     "read_ply",

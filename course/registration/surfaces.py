@@ -18,9 +18,11 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.optimize import minimize
 
+from .._lazy import deferred
 from ._validation import as_count, as_points, as_real, as_vector
+
+minimize = deferred("scipy.optimize", "minimize")  # from scipy.optimize import minimize, on first use
 
 __all__ = [
     "FootPoint",

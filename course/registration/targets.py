@@ -17,11 +17,13 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from .._lazy import deferred
 from ._validation import as_array, as_count, as_points, point_spread
 from .estimation import estimate_curvatures, estimate_normals
 from .surfaces import Surface
+
+cKDTree = deferred("scipy.spatial", "cKDTree")  # from scipy.spatial import cKDTree, on first use
 
 __all__ = ["Frame", "Correspondences", "NearestState", "Target", "SurfaceTarget", "PointCloudTarget", "as_target",
            "find_correspondences", "NEEDS"]
