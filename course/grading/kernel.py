@@ -103,12 +103,15 @@ class KernelSession:
 
     def connect(self) -> None:
         """Wait until the launched kernel answers, with IOPub connected (as jupyter_client's
-        ``wait_for_ready``, reading the channels directly)."""
+        ``wait_for_ready``, reading the channels directly), at most ``startup_timeout`` seconds
+        from its launch."""
         self.kc = _CappedClient()
         self.kc.load_connection_info(self.process.connection)
         self.kc.start_channels()
-        deadline = time.monotonic() + self.startup_timeout
+        deadline = self.process.started + self.startup_timeout  # from its launch (the worker's launched early)
         while True:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the kernel did not reply within {self.startup_timeout:g} s")
             self.kc.kernel_info()
             try:
                 msg = self.kc.shell_channel.get_msg(timeout=max(0.001, min(1.0, deadline - time.monotonic())))
@@ -124,8 +127,6 @@ class KernelSession:
                         return
             if not self.alive():
                 raise RuntimeError("the kernel died before replying to kernel_info")
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"the kernel did not reply within {self.startup_timeout:g} s")
 
     def start(self, launched: bool = False) -> None:
         """A ready kernel, trying up to START_ATTEMPTS times; else :class:`KernelStartError`."""

@@ -5,7 +5,7 @@ anything heavy (jupyter_client, zmq, numpy, pytest): the kernel's start (its own
 sandbox's set-up, numpy, matplotlib, ipykernel) is the longest step of grading a submission, so it
 begins as early as it can, and the worker's own imports and the collection of the checks happen
 while it boots. :class:`KernelProcess` is what jupyter_client's ``KernelManager`` did for us: a
-connection file with free ports and a fresh key, the launcher ``python -I -B -m
+connection file (Unix sockets in the kernel's scratch folder) and a fresh key, the launcher ``python -I -B -m
 course.grading.sandbox`` in a session of its own (its process group is the kernel's), polling,
 interrupting and killing it. :class:`course.grading.kernel.KernelSession` connects a client to it.
 """
@@ -16,13 +16,14 @@ import json
 import os
 import secrets
 import signal
-import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 MAX_FILE_BYTES = 1 << 30  # the largest file a submission may write
 CHANNELS = ("shell", "iopub", "stdin", "control", "hb")
+MAX_SOCKET_PREFIX = 100  # a Unix socket's path holds at most 107 bytes; the channels add "-1" ... "-5"
 
 
 def kernel_environment(setup: dict) -> dict:
@@ -49,28 +50,18 @@ def kernel_argv(connection_file: str) -> list[str]:
             "--InteractiveShell.xmode=Plain", "--InteractiveShell.colors=nocolor"]
 
 
-def _free_ports(count: int) -> list[int]:
-    """Ports free on the loopback interface now (bound together, so all different), as
-    jupyter_client chooses them."""
-    sockets = []
-    try:
-        for _ in range(count):
-            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, b"\0" * 8)
-            sock.bind(("127.0.0.1", 0))
-            sockets.append(sock)
-        return [s.getsockname()[1] for s in sockets]
-    finally:
-        for sock in sockets:
-            sock.close()
-
-
-def write_connection_file(path: Path) -> dict:
-    """A connection file (0600, the grader's) with free ports and a fresh HMAC key."""
-    info = {f"{name}_port": port for name, port in zip(CHANNELS, _free_ports(len(CHANNELS)))}
-    info.update(ip="127.0.0.1", key=secrets.token_hex(32), transport="tcp", signature_scheme="hmac-sha256",
+def write_connection_file(path: Path, ipc: Path) -> dict:
+    """A connection file (0600, the grader's, a new file) with a fresh HMAC key, whose five channels
+    are Unix sockets ``IPC-1`` ... ``IPC-5`` (``ipc``: a path prefix in the kernel's own scratch
+    folder). No other submission's kernel can reach them: the folder is 0700 and its own user's, in
+    its own mount namespace. Over TCP on the loopback interface, which every kernel shares, any
+    process could subscribe to a kernel's IOPub (zmq's PUB socket has no authentication; the key
+    signs messages, it does not hide them) and read what the grader sends it: the hidden checks'
+    arguments."""
+    info = {f"{name}_port": number for number, name in enumerate(CHANNELS, 1)}
+    info.update(ip=str(ipc), transport="ipc", key=secrets.token_hex(32), signature_scheme="hmac-sha256",
                 kernel_name="course-sandbox")
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o600)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
     with os.fdopen(fd, "w") as handle:
         json.dump(info, handle)
     return info
@@ -81,7 +72,15 @@ class KernelProcess:
 
     def __init__(self, setup: dict, connection_file: Path, log: Path) -> None:
         self.connection_file = Path(connection_file)
-        self.connection = write_connection_file(self.connection_file)
+        # The channels' sockets: a fresh name in the kernel's home (the scratch folder's tmp, its cwd;
+        # the kernel binds the same name relative to it, whatever its mount namespace calls the folder).
+        home, name = Path(setup["scratch"]) / "tmp", f"kernel-{secrets.token_hex(4)}"
+        self._home = None
+        if len(os.fsencode(str(home / name))) > MAX_SOCKET_PREFIX:  # a long temp folder: through a descriptor
+            self._home = os.open(home, os.O_PATH | os.O_DIRECTORY | os.O_CLOEXEC)
+            home = Path(f"/proc/self/fd/{self._home}")
+        self.connection = write_connection_file(self.connection_file, home / name)
+        self.started = time.monotonic()  # (how long it may take to start counts from here)
         with open(log, "wb") as handle:
             self.process = subprocess.Popen(
                 kernel_argv(str(self.connection_file)), cwd=os.path.join(setup["scratch"], "tmp"),
@@ -121,3 +120,6 @@ class KernelProcess:
             self.connection_file.unlink()
         except OSError:
             pass
+        if self._home is not None:
+            os.close(self._home)
+            self._home = None

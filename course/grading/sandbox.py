@@ -4,7 +4,8 @@
 through jupyter_client, with the set-up in the environment variable ``COURSE_SANDBOX`` (JSON).
 As the grader's user (root on Gradescope and in CI), before any submission code exists:
 
-1. reads the connection file (the kernel's copy goes into its scratch folder);
+1. reads the connection file (the kernel's copy goes into its scratch folder; its channels are
+   Unix sockets there, named relative to the kernel's cwd, see :func:`launcher.write_connection_file`);
 2. with namespaces: enters new mount, PID, IPC and UTS namespaces (inside a user namespace when not
    root) and forks: the child is PID 1 of the new PID namespace, a small reaper that forks the
    kernel (PID 2) and exits with it, so that everything the submission starts dies with the
@@ -236,8 +237,11 @@ def _prepare() -> None:
         home = "/tmp"
     else:
         home = os.path.join(setup["scratch"], "tmp")
+    info = json.loads(connection)
+    if info.get("transport") == "ipc":  # the grader's path to the sockets; the kernel binds them in its cwd
+        info["ip"] = os.path.basename(info["ip"])
     own = Path(home) / ".kernel.json"
-    own.write_text(connection)
+    own.write_text(json.dumps(info))
     if setup.get("uid") is not None:
         os.chown(own, setup["uid"], setup["gid"])
     own.chmod(0o600)

@@ -49,8 +49,7 @@ class Sandbox:
         self.base = Path(tempfile.mkdtemp(prefix="course-grade-"))  # 0700, the grader's
         self.scratch = self.base / "scratch"
         self.scratch.mkdir()
-        if self.plan.root and self.plan.namespaces:
-            self._scratch_in_memory()
+        self.in_memory = self.plan.root and self.plan.namespaces and self._scratch_in_memory()
         for sub in ("tmp", "shm"):
             (self.scratch / sub).mkdir(exist_ok=True)
         for path in (self.scratch, self.scratch / "tmp", self.scratch / "shm", *self._font_cache()):
@@ -102,7 +101,7 @@ class Sandbox:
             made.append(made[0] / path.name)
         return made
 
-    def _scratch_in_memory(self) -> None:
+    def _scratch_in_memory(self) -> bool:
         """A size-capped tmpfs as scratch, in this process's own mount namespace: it vanishes with
         this process, whatever the submission wrote."""
         try:
@@ -110,7 +109,8 @@ class Sandbox:
             iso.mount(None, "/", None, iso.MS_REC | iso.MS_PRIVATE)
             iso.mount("tmpfs", str(self.scratch), "tmpfs", iso.MS_NOSUID | iso.MS_NODEV, f"size={SCRATCH_BYTES},mode=700")
         except iso.IsolationError:
-            pass  # a folder on disk, removed afterwards
+            return False  # a folder on disk, removed afterwards
+        return True
 
     def close(self) -> None:
         """Nothing of the submission survives: its processes, its files."""
@@ -119,6 +119,11 @@ class Sandbox:
             iso.kill_user(self.uid, self.gid)
             if not self.plan.namespaces:
                 iso.sweep_files(self.uid)
+        if self.in_memory:  # (the folder under it, on disk, is removed with the rest)
+            try:
+                iso.umount(str(self.scratch))
+            except iso.IsolationError:
+                pass
         shutil.rmtree(self.base, ignore_errors=True)
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 
@@ -59,3 +60,30 @@ def test_files_the_sandbox_user_left_in_shared_folders_are_removed(tmp_path):
     theirs.write_text("y")
     assert isolation.sweep_files(uid, [str(tmp_path)]) == [str(mine)]
     assert not mine.exists() and theirs.exists()
+
+
+@root_only
+def test_the_workers_folder_is_removed_with_its_in_memory_scratch(tmp_path, monkeypatch):
+    """With namespaces the scratch folder is a tmpfs in the worker's own mount namespace; the worker
+    unmounts it before it removes its folder, so that nothing is left in the grader's temp folder
+    (an empty ``course-grade-*/scratch`` was left behind for every submission)."""
+    import tempfile
+
+    from course import authoring
+    from course.grading import grader
+
+    plan = isolation.probe()
+    if not plan.namespaces:
+        pytest.skip("no namespaces here: the scratch is a folder on disk")
+    sources, temp = tmp_path / "solutions", tmp_path / "t"
+    sources.mkdir()
+    temp.mkdir()
+    authoring.write(Path(__file__).parent / "fixtures" / "warmup.py", sources / "warmup.ipynb")
+    monkeypatch.setenv("TMPDIR", str(temp))  # the worker's folder goes here (it inherits the grader's environment)
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    report = grader.grade(sources / "warmup.ipynb", source_dir=sources, plan=plan)
+    assert report.graded and report.score == report.max_score, report.text()
+    deadline = time.monotonic() + 30  # the worker cleans up after it reported the grade
+    while list(temp.iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not list(temp.iterdir())
