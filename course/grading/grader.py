@@ -33,6 +33,7 @@ from pathlib import Path
 from .. import checkout
 from . import format as fmt
 from . import isolation
+from .sandbox import _within
 from .text import printable
 
 DEFAULT_CELL_TIMEOUT = 30.0
@@ -387,15 +388,26 @@ def _owners(source) -> dict[str, str]:
 
 def _hide(paths: list[Path], source_dir: Path) -> list[str]:
     """What the kernel must not see: the sources, the submissions' folders, the checkout's solutions
-    and tests, except folders that hold what the kernel needs (the venv, the course)."""
+    and tests, except folders that hold what the kernel needs (the venv, the course).
+
+    The list reaches every kernel's sandbox set-up, which the kernel can read back (its own
+    environment): a class's folders (``class/alice``, ``class/bob``) are hidden as the one folder
+    that holds them all, so that no kernel learns who else is in the class. (Not when that folder
+    holds what the kernel needs or the grader's temp folder, where its scratch folder is made.)"""
     needed = isolation.needed_paths()
     root = checkout()
-    candidates = {Path(source_dir).resolve(), *(Path(p).resolve().parent for p in paths)}
+    parents = {Path(p).resolve().parent for p in paths}
+    if len(parents) > 1:
+        common = Path(os.path.commonpath([str(p) for p in parents]))
+        temp = Path(tempfile.gettempdir()).resolve()
+        if common != Path("/") and not any(_within(n, str(common)) for n in needed) and not _within(str(temp), str(common)):
+            parents = {common}
+    candidates = {Path(source_dir).resolve(), *parents}
     if root is not None:
         candidates |= {root / "solutions", root / "tests"}
     out = set()
     for path in candidates:
-        if any(n == str(path) or n.startswith(str(path).rstrip("/") + "/") for n in needed):
+        if any(_within(n, str(path)) for n in needed):
             out.update(str(Path(p).resolve()) for p in paths if Path(p).resolve().parent == path)
         else:
             out.add(str(path))
