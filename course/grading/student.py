@@ -187,8 +187,9 @@ def interpret(name: str, args: tuple, kwargs: dict, reply: str) -> Any:
     try:
         message = json.loads(reply)
         status = message["status"]
-        # The reply is the submission's to shape: every text in it is clipped before it is shown.
-        message = {k: wire.clip(v, 400) if isinstance(v, str) else v for k, v in message.items()}
+        # The reply is the submission's to shape: every text in it is clipped before it is shown
+        # (not the value: a returned text is the answer, and the check compares it whole).
+        message = {k: wire.clip(v, 400) if isinstance(v, str) and k != "value" else v for k, v in message.items()}
     except (ValueError, TypeError, KeyError, AttributeError) as exc:
         raise StudentError(f"{label} gave a malformed reply ({wire.clip(exc, 100)})") from None
     if status == "ok":

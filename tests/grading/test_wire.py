@@ -81,6 +81,13 @@ def test_local_student_converts_and_explains():
         student.number()
 
 
+def test_a_long_text_returned_by_the_student_reaches_the_check_whole():
+    """The texts of a reply are clipped to 400 characters before they are shown; a returned text is
+    not one of them (clipped, a correct answer longer than that failed its check)."""
+    text = "".join(f"line {i}\n" for i in range(300))
+    assert LocalStudent({"f": lambda: text}).f() == text
+
+
 @pytest.mark.parametrize("actual, words", [
     (None, "None"), ("abc", "str"), ([1.0, 2.0], "shape"), ([1.0, np.nan, 3.0], "nan"), ([1.0, 2.0, 4.0], "index 2"), (True, "bool"),
 ])
