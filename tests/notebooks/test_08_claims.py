@@ -311,11 +311,14 @@ def test_throw_is_learned_and_the_natural_gradient_does_not_win_it(lecture, stor
     assert r["NPG"] < n and r["eNAC"] < n                                         # the natural gradient on fewer
     assert r["eNAC"] >= r["NPG"]                                                  # one step per roll-out: eNAC no worse
     assert r["finite differences"] == 0
-    assert stored["throw"]["rollout_steps"] == 1                                  # one throw per roll-out
+    assert stored["throw"]["rollout_steps"] == 1 and stored["throw"]["batch"] == 24   # "the same 24 scores"
+    assert stored["swingup"]["rollout_steps"] == 200 and stored["swingup"]["batch"] == 12   # "200 steps, 12 roll-outs"
+    assert stored["well"]["rollout_steps"] == 20                                  # "the LQR's 20-step episodes"
 
 
 def test_enacs_direction_on_cartpole_is_noise_and_the_gradient_factor_is_why(lecture):
     # the notebook's medians are the function's (seed 0); the ordering the verdict states holds on another seed too
+    assert C.cartpole_task().batch == 20                                          # "one batch of 20 roll-outs"
     for seed, quoted in ((0, lecture["cmp_cartpole_cosines"]), (5, None)):
         cos = {k: float(np.median(v)) for k, v in C.direction_cosines(C.cartpole_task(), n_reference=4000, n_repeats=40, seed=seed).items()}
         if quoted is not None:
