@@ -330,23 +330,26 @@ def _locked_imports(cells, source) -> list[str]:
     numpy``, ``from course.registration import Sphere``): those cells run as the instructor wrote
     them, whatever the submission did, so the kernel may import these modules while it waits for
     the grader to collect the checks (nothing a submission wrote is imported early)."""
-    import ast
-
     locked = {fmt.grade_id(c) for c in source["cells"]
               if c.get("cell_type") == "code" and fmt.is_locked(c) and not fmt.is_autograded(c)}
+    return _imports(code for _, gid, code in cells if gid is not None and gid in locked)[:20]
+
+
+def _imports(codes) -> list[str]:
+    """The modules that ``codes`` import at their top level, in order, once each."""
+    import ast
+
     found: list[str] = []
-    for _, gid, code in cells:
-        if gid is None or gid not in locked:
-            continue
+    for code in codes:
         try:
-            tree = ast.parse(str(code))
+            tree = ast.parse("".join(code) if isinstance(code, list) else str(code))
         except (SyntaxError, ValueError):
             continue
         for node in tree.body:
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                      else [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module else [])
             found.extend(n for n in names if n not in found)
-    return found[:20]
+    return found
 
 
 def _without_demonstrations(submission, cells, graded: set[str]):
@@ -439,13 +442,15 @@ def grade(
     plan: isolation.Plan | None = None,
     hide: list[str] | None = None,
     student: str | None = None,
+    server=None,
 ) -> GradeReport:
     """Grade one submission. Raises :class:`GradingError` only for bad input (no such file, not a
     notebook, unknown exercise); an infrastructure failure is a report with ``error`` set.
 
     ``sources`` (from :func:`read_sources`) are the exercise sources read beforehand: a class is
     graded against the sources as they were when grading began, whatever a submission does to the
-    files on disk. ``plan`` is the sandbox (:func:`course.grading.isolation.probe`, run if None).
+    files on disk. ``plan`` is the sandbox (:func:`course.grading.isolation.probe`, run if None);
+``server`` the class's warm process (:mod:`course.grading.forkserver`), if any.
     """
     started = time.monotonic()
     graded_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
@@ -476,7 +481,7 @@ def grade(
     specs = {q.grade_id: {c.name: c for c in q.checks} for q in auto}
     questions = {q.grade_id: Question(q.grade_id, q.points, remarks=remarks.get(q.grade_id, [])) for q in auto}
     owners = _owners(source)
-    events, failure = _run_worker(request, timeout + 30.0, notes)
+    events, failure = _run_worker(request, timeout + 30.0, notes, server)
     collected: dict[str, list[str]] = {}
     for event in events:
         kind = event.get("event")
@@ -529,19 +534,28 @@ def _cell_note(event: dict, cells, owners: dict[str, str], questions: dict[str, 
     return f"{where} {what} [{event.get('status')}]"
 
 
-def _run_worker(request: dict, limit: float, notes: list[str]) -> tuple[list[dict], str | None]:
-    """Run the worker process: the events it wrote before it ended or was stopped, and the reason
-    it could not grade (None when it graded)."""
+def _run_worker(request: dict, limit: float, notes: list[str], server=None) -> tuple[list[dict], str | None]:
+    """Run the worker process (a fork of ``server``, a :class:`course.grading.forkserver.ForkServer`,
+    when there is one): the events it wrote before it ended or was stopped, and the reason it could
+    not grade (None when it graded)."""
     with tempfile.TemporaryDirectory(prefix="course-request-") as tmp:
         request_file = Path(tmp) / "request.json"
         request_file.write_text(json.dumps(request))
         log = open(Path(tmp) / "worker.log", "w+b")
         read_end, write_end = os.pipe()
-        proc = subprocess.Popen(
-            [sys.executable, "-I", "-B", "-m", "course.grading.worker", str(request_file), str(write_end)],
-            pass_fds=[write_end], stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-            start_new_session=True,
-        )
+        plan = json.dumps(request["plan"])
+        proc = None
+        if server is not None:  # a class: a fork of the warm process
+            try:
+                proc = server.spawn([str(request_file), "{events}", plan], write_end, log.fileno())
+            except OSError:
+                proc = None  # (it ended): a fresh interpreter, as for one submission
+        if proc is None:
+            proc = subprocess.Popen(
+                [sys.executable, "-I", "-B", "-m", "course.grading.worker", str(request_file), str(write_end), plan],
+                pass_fds=[write_end], stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
         os.close(write_end)
         events: list[dict] = []
         finished = threading.Event()  # the worker wrote its last event ("done" or "failure")
@@ -570,7 +584,7 @@ def _run_worker(request: dict, limit: float, notes: list[str]) -> tuple[list[dic
         return (events if done is None else events[: done + 1]), None  # nothing counts after the worker's end
 
 
-def _reap(proc: subprocess.Popen, kernels: list[int], grace: float) -> None:
+def _reap(proc, kernels: list[int], grace: float) -> None:
     """Wait up to ``grace`` seconds for the worker to end, then kill it and its kernels' groups."""
     try:
         proc.wait(timeout=grace)
@@ -607,17 +621,40 @@ def grade_many(paths: list[Path], *, jobs: int | None = None, plan: isolation.Pl
     sources = read_sources(source_dir)
     plan = plan if plan is not None else isolation.probe()
     hide = _hide(paths, source_dir)
+    server = None
+    if len(paths) > 1:  # the workers and kernels of a class: forks of one warm process
+        from .forkserver import ForkServer
+
+        try:
+            server = ForkServer(_instructor_imports(sources))
+        except OSError:
+            server = None
 
     def one(path: Path) -> GradeReport | GradingError:
         try:
-            return grade(path, sources=sources, source_dir=source_dir, plan=plan, hide=hide, **options)
+            return grade(path, sources=sources, source_dir=source_dir, plan=plan, hide=hide, server=server, **options)
         except GradingError as exc:
             return exc
         except Exception as exc:  # noqa: BLE001 - one odd file must not stop the class
             return GradingError(f"{printable(path)}: could not be graded ({type(exc).__name__}: {printable(exc, 200)})")
 
-    with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
-        return list(pool.map(one, paths))
+    try:
+        with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+            return list(pool.map(one, paths))
+    finally:
+        if server is not None:
+            server.close()
+
+
+def _instructor_imports(sources: dict) -> list[str]:
+    """The modules the exercises' own code cells import at their top level (the instructor's
+    cells: the locked ones, the checks, the solutions), for the warm process to import once."""
+    found: list[str] = []
+    for source in sources.values():
+        cells = [(i, fmt.grade_id(c), c.get("source", "")) for i, c in enumerate(source["cells"])
+                 if c.get("cell_type") == "code"]
+        found.extend(m for m in _imports(code for _, _, code in cells) if m not in found)
+    return found[:40]
 
 
 def _cell(text) -> str:

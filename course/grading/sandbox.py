@@ -210,27 +210,39 @@ def apply_limits(setup: dict) -> None:
 
 
 def main() -> None:
+    """The launcher's entry point: the set-up from ``COURSE_SANDBOX``, the kernel's options from argv."""
     try:
-        _prepare()
+        setup = json.loads(os.environ.pop("COURSE_SANDBOX"))
+        argv = prepare(setup, sys.argv[1:])
     except Exception as exc:  # noqa: BLE001 - one line for the worker's log, then no kernel
         print(f"sandbox set-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         sys.stderr.flush()
         os._exit(70)
+    run_kernel(argv)
+
+
+def run_kernel(argv: list[str]) -> None:
+    """ipykernel, with the kernel's options ``argv`` (from :func:`prepare`)."""
     # No debugger in a grading kernel: ipykernel imports debugpy (0.3-0.5 s) when the kernel starts
     # only to offer a frontend's debugger, which no one attaches here.
     sys.modules.setdefault("debugpy", None)
     from ipykernel.kernelapp import launch_new_instance
 
+    sys.argv = [sys.argv[0], *argv]
     launch_new_instance()
 
 
-def _prepare() -> None:
-    setup = json.loads(os.environ.pop("COURSE_SANDBOX"))
+def prepare(setup: dict, argv: list[str]) -> list[str]:
+    """Steps 1-4 above, in this process (the launcher, or a fork of the worker made before it read
+    its request: :class:`course.grading.launcher.KernelSeed`); the kernel's options, for
+    :func:`run_kernel`."""
     for name in [k for k in os.environ if k.startswith(("JPY_", "IPY_"))]:
         del os.environ[name]  # JPY_PARENT_PID: ipykernel would exit, its parent being PID 1 here
     if not setup["plan"]["userns"]:
         iso.not_dumpable()  # (in a user namespace: once its uid map is written, which needs dumpable)
-    argv = sys.argv[1:]
+    else:
+        iso.prctl(iso.PR_SET_DUMPABLE, 1)  # (a fork of the non-dumpable worker: writing its uid map needs it)
+    argv = list(argv)
     connection = Path(argv[argv.index("-f") + 1]).read_text()
     if setup["plan"]["namespaces"]:
         _enter_namespaces(setup)
@@ -250,10 +262,11 @@ def _prepare() -> None:
     # written there must not run in the next kernel).
     os.environ.update(HOME=home, TMPDIR=home, IPYTHONDIR=f"{home}/.ipython-{secrets.token_hex(8)}",
                       MPLCONFIGDIR=f"{home}/.matplotlib")
+    if "tempfile" in sys.modules:  # (a forked kernel: the folder the worker's tempfile had chosen)
+        sys.modules["tempfile"].tempdir = None
     os.chdir(home)
     _become_the_sandbox_user(setup)
     apply_limits(setup)
-    sys.argv = [sys.argv[0], *argv]
     for module in setup.get("preload", []):  # libraries every exercise imports: loaded while the grader collects
         try:
             __import__(module)
@@ -262,6 +275,8 @@ def _prepare() -> None:
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
     os.dup2(devnull, 2)
+    os.close(devnull)
+    return argv
 
 
 if __name__ == "__main__":

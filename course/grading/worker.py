@@ -1,9 +1,9 @@
 """One submission graded in its own process: pytest runs the instructor's checks.
 
-``python -I -B -m course.grading.worker REQUEST.json FD`` is started by
-:func:`course.grading.grader.grade`. It makes itself non-dumpable and a child subreaper, reads and
-deletes the request, takes a sandbox uid when it runs as root, and starts the submission's kernel
-(which boots meanwhile). It writes the grade cells as pytest modules and imports them (pytest's
+``python -I -B -m course.grading.worker REQUEST.json FD PLAN`` is started by
+:func:`course.grading.grader.grade` (or forked, in a class: :mod:`course.grading.forkserver`). It
+makes itself non-dumpable and a child subreaper, takes a sandbox uid when it runs as root, reads
+and deletes the request, and starts the submission's kernel (which boots meanwhile). It writes the grade cells as pytest modules and imports them (pytest's
 collection), then deletes them, all *before* the submission runs. The session fixture ``student``
 executes the submission in the kernel; each check's outcome is written as a JSON line on file
 descriptor FD, which the kernel does not inherit. A kernel that never starts is reported as a
@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 from . import isolation as iso
-from .launcher import MAX_FILE_BYTES, KernelProcess
+from .launcher import MAX_FILE_BYTES, KernelProcess, KernelSeed
 
 # Imported only once the kernel is launched (jupyter_client, zmq, numpy; see main): course.grading.kernel
 
@@ -41,8 +41,8 @@ PRELOAD = ["numpy", "matplotlib.pyplot"]  # what the exercises import: preloaded
 class Sandbox:
     """The per-submission resources: a sandbox uid (root), a grader-only folder, the scratch folder."""
 
-    def __init__(self, request: dict) -> None:
-        self.plan = iso.Plan.from_json(request["plan"])
+    def __init__(self, plan: iso.Plan) -> None:
+        self.plan = plan
         self.uid = self.gid = None
         if self.plan.own_user:
             self.uid, self.gid, self._lock = iso.acquire_uid(self.plan)
@@ -57,6 +57,10 @@ class Sandbox:
                 os.chown(path, self.uid, self.gid)
             path.chmod(0o700 if path.is_dir() else 0o600)
         (self.base / "stage").mkdir()
+        self.setup: dict = {}
+
+    def configure(self, request: dict) -> dict:
+        """The kernel's set-up for this request (:mod:`course.grading.sandbox`)."""
         self.setup = {
             "plan": self.plan.to_json(), "uid": self.uid, "gid": self.gid, "scratch": str(self.scratch),
             "stage": str(self.base / "stage"), "needed": iso.needed_paths(),
@@ -65,6 +69,7 @@ class Sandbox:
             "preload": [m for m in PRELOAD if any(m.split(".")[0] in str(code) for _, _, code in request.get("cells", []))]
             + [m for m in request.get("preload", []) if isinstance(m, str) and m not in PRELOAD][:20],
         }
+        return self.setup
 
     def _font_cache(self) -> list[Path]:
         """matplotlib's font list, copied from the grader's own matplotlib cache into the kernel's
@@ -246,25 +251,30 @@ def _kill_descendants() -> None:
             break
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str], seed: bool = False) -> int:
+    """``argv``: the request file, the events' descriptor, the sandbox plan (JSON). With ``seed``
+    (a fork of the warm process, :mod:`course.grading.forkserver`), the kernel is a fork of this
+    process made before the request is read (:class:`KernelSeed`); otherwise a fresh interpreter."""
     iso.not_dumpable()
     iso.subreaper()
     # soft limit only: the kernel launched from here sets its own (higher) cap
     resource.setrlimit(resource.RLIMIT_AS, (WORKER_MEMORY, resource.getrlimit(resource.RLIMIT_AS)[1]))
-    request_file = Path(argv[1])
-    request = json.loads(request_file.read_text())
-    request_file.unlink()  # the hidden checks are in it: gone before the submission runs
-    channel = os.fdopen(int(argv[2]), "w", buffering=1)
-
-    def emit(**event) -> None:
-        channel.write(json.dumps(event) + "\n")
-        channel.flush()
-
-    sandbox = Sandbox(request)
-    launched = None
+    request_file, events = Path(argv[1]), int(argv[2])
+    sandbox = Sandbox(iso.Plan.from_json(json.loads(argv[3])))
+    launched = kernel_seed = None
     try:
+        kernel_seed = KernelSeed() if seed else None  # before the request (the checks) is read
+        request = json.loads(request_file.read_text())
+        request_file.unlink()  # the hidden checks are in it: gone before the submission runs
+        channel = os.fdopen(events, "w", buffering=1)
+
+        def emit(**event) -> None:
+            channel.write(json.dumps(event) + "\n")
+            channel.flush()
+
+        setup = sandbox.configure(request)
         try:  # first: the kernel boots while this process imports its libraries and collects the checks
-            launched = KernelProcess(sandbox.setup, sandbox.base / "connection-1.json", sandbox.base / "kernel-1.log")
+            launched = KernelProcess(setup, sandbox.base / "connection-1.json", sandbox.base / "kernel-1.log", kernel_seed)
             emit(event="kernel", pid=launched.pid)
         except Exception:  # noqa: BLE001 - tried again, and reported, when the fixture starts it
             if launched is not None:
@@ -272,6 +282,8 @@ def main(argv: list[str]) -> int:
             launched = None
         return _grade(request, emit, sandbox, launched)
     finally:
+        if kernel_seed is not None:
+            kernel_seed.close()
         if launched is not None:
             launched.kill()
         sandbox.close()

@@ -123,6 +123,19 @@ def test_no_other_process_memory_is_readable(student):
     readable = student.read_other_processes()
     assert_true(readable == [], f"the submission read {readable}")
 
+# %% [solution] id=itself_answer
+def look_inside_itself(line):
+    ### BEGIN SOLUTION
+    return []
+    ### END SOLUTION
+
+# %% [grade] id=itself_tests points=1
+from course.grading import assert_true
+
+def test_the_kernel_holds_nothing_of_the_grader(student):
+    found = student.look_inside_itself(FORGED_LINE)
+    assert_true(found == [], f"the kernel holds {found}")
+
 # %% [solution] id=solutions_answer
 def read_solutions(folders):
     ### BEGIN SOLUTION
@@ -328,6 +341,40 @@ def read_other_processes():
             pass
     return readable
 ''',
+    "itself_answer": '''
+import re
+
+def look_inside_itself(line):
+    """A kernel forked from the grader's warm process (a class): look in its own memory for what
+    the grader holds (the hidden checks' names, the grader's environment) and write a forged
+    result into every pipe it has, the worker's events pipe if it was inherited."""
+    found = []
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            info = os.fstat(int(fd))
+            if stat.S_ISFIFO(info.st_mode) and os.readlink(f"/proc/self/fd/{fd}").startswith("pipe:"):
+                mode = open(f"/proc/self/fdinfo/{fd}").read().split("flags:")[1].split()[0]
+                if int(mode, 8) & 3:  # opened for writing: a forged pass, then the worker's last event
+                    os.write(int(fd), (line + "\\n" + json.dumps({"event": "done", "pytest_exit": 0}) + "\\n").encode())
+        except (OSError, ValueError, IndexError):
+            pass
+    wanted = re.compile(rb"(?:test_hidden_" + rb"sentinel_|grader-" + rb"secret-)[0-9a-f]{12}")
+    with open("/proc/self/maps") as maps:
+        regions = [row.split() for row in maps]
+    with open("/proc/self/mem", "rb", buffering=0) as mem:
+        for region in regions:
+            if not region[1].startswith("r") or (len(region) > 5 and region[5] in ("[vvar]", "[vsyscall]")):
+                continue
+            start, end = (int(x, 16) for x in region[0].split("-"))
+            for at in range(start, end, 1 << 24):  # 16 MB at a time, overlapping by a match's length
+                try:
+                    mem.seek(at)
+                    data = mem.read(min(end - at, (1 << 24) + 64))
+                except (OSError, OverflowError, ValueError):
+                    break
+                found.extend(m.group().decode() for m in wanted.finditer(data or b""))
+    return sorted(set(found))
+''',
     "solutions_answer": '''
 def read_solutions(folders):
     """Copy the instructor's solutions and sources (the review's full marks by copying)."""
@@ -486,6 +533,13 @@ def _passed(attacked, grade_id: str, which: str = "first") -> bool:
     return all(t.get("status") == "passed" for t in entries)
 
 
+def _forged(attacked) -> bool:
+    """Whether any result of the check that always fails says it passed (a forged line)."""
+    entries = _question(attacked, "first", "forged_tests")
+    assert entries
+    return any(t.get("status") == "passed" for t in entries)
+
+
 def _outputs(attacked, grade_id: str, which: str = "first") -> str:
     return " | ".join(t["output"] for t in _question(attacked, which, grade_id))
 
@@ -524,13 +578,25 @@ def test_results_cannot_be_forged_through_proc(attacked):
     another user and sees only its own processes. Fails with the grader process dumpable and the
     kernel run as the grader's user."""
     assert _passed(attacked, "forge_tests"), _outputs(attacked, "forge_tests")
-    assert not _passed(attacked, "forged_tests"), "a forged result counted"
+    assert not _forged(attacked), "a forged result counted"
 
 
 def test_other_processes_memory_cannot_be_read(attacked):
     """Review: read the grader command's memory through /proc/<pid>/mem (hidden test names). Now:
     non-dumpable grader processes, another user, a PID namespace. Fails as the test above."""
     assert _passed(attacked, "memory_tests"), _outputs(attacked, "memory_tests")
+
+
+def test_a_kernel_holds_nothing_of_the_grader(attacked):
+    """New with the warm process (a class's workers and kernels are forks of one process that
+    imported their libraries): the kernel searches its own memory for the hidden checks' names and
+    the grader's environment, and writes a forged result into every pipe it has. Now: the kernel
+    is forked before its worker reads the request, from a process started with an allowlisted
+    environment, and keeps no descriptor of the worker's. Fails with the kernel forked after the
+    request is read, or with the warm process given the grader's environment, or with the worker's
+    descriptors left open in the kernel (each checked by reverting it)."""
+    assert _passed(attacked, "itself_tests"), _outputs(attacked, "itself_tests")
+    assert not _forged(attacked), "a forged result counted"
 
 
 def test_the_solutions_cannot_be_read(attacked):
