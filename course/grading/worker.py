@@ -3,8 +3,9 @@
 ``python -I -B -m course.grading.worker REQUEST.json FD PLAN`` is started by
 :func:`course.grading.grader.grade` (or forked, in a class: :mod:`course.grading.forkserver`). It
 makes itself non-dumpable and a child subreaper, takes a sandbox uid when it runs as root, reads
-and deletes the request, and starts the submission's kernel (which boots meanwhile). It writes the grade cells as pytest modules and imports them (pytest's
-collection), then deletes them, all *before* the submission runs. The session fixture ``student``
+and deletes the request, and starts the submission's kernel (which boots meanwhile). It writes the
+grade cells as pytest modules and imports them (pytest's collection), then deletes them, all
+*before* the submission runs. The session fixture ``student``
 executes the submission in the kernel; each check's outcome is written as a JSON line on file
 descriptor FD, which the kernel does not inherit. A kernel that never starts is reported as a
 ``failure`` event: the grader then says "could not grade", never gives a score. The parent process
