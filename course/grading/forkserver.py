@@ -79,7 +79,7 @@ class ForkedProcess:
         if self.returncode is None:
             try:
                 message = self._next(timeout)
-            except socket.timeout:
+            except (socket.timeout, BlockingIOError):  # (a timeout of 0: the socket does not block)
                 raise subprocess.TimeoutExpired(f"worker {self.pid}", timeout) from None
             except OSError:
                 message = None
@@ -109,7 +109,12 @@ class ForkServer:
             start_new_session=True)
         theirs.close()
         ours.settimeout(120.0)
-        if ours.recv(6) != b"ready\n":
+        try:
+            ready = ours.recv(6)
+        except OSError:
+            ready = b""
+        if ready != b"ready\n":
+            self.process.kill()
             self.close()
             raise OSError("the grader's warm process did not start")
         ours.settimeout(None)

@@ -10,6 +10,7 @@ import glob
 import json
 import os
 import shutil
+import subprocess
 import tempfile
 from pathlib import Path
 
@@ -112,3 +113,22 @@ def test_the_warm_process_environment_is_an_allowlist(monkeypatch):
     assert "COURSE_TEST_SECRET" not in env and env["PATH"] == "/usr/bin:/bin"
     assert set(env) <= set(forkserver.KEPT) | {"OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
                                                "MPLBACKEND", "PYDEVD_DISABLE_FILE_VALIDATION", "JUPYTER_PLATFORM_DIRS"}
+
+
+def test_a_forked_worker_polls_like_popen(tmp_path):
+    """``poll`` and ``wait(0)`` of a running worker say it runs (not that it ended)."""
+    plan = json.dumps(isolation.probe().to_json())
+    with forkserver.ForkServer() as server:
+        read_end, write_end = os.pipe()
+        fifo = tmp_path / "request.json"
+        os.mkfifo(fifo)  # the worker blocks reading its request until the test writes it
+        with open(tmp_path / "worker.log", "w+b") as log:
+            process = server.spawn([str(fifo), "{events}", plan], write_end, log.fileno())
+            os.close(write_end)
+            assert process.poll() is None
+            with pytest.raises(subprocess.TimeoutExpired):
+                process.wait(0.0)
+            with open(fifo, "w") as handle:
+                handle.write("not json")
+            assert process.wait(timeout=60) == 70 and process.poll() == 70
+        os.close(read_end)
