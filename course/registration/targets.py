@@ -201,20 +201,25 @@ class SurfaceTarget(Target):
 @dataclass
 class NearestState:
     """What :meth:`PointCloudTarget.nearest` keeps between calls for the same source points: the
-    position ``reference`` (n, 3) at which each point was last queried, the indices ``candidates``
-    (n, K) of its K nearest target points then (m where fewer lay within the query bound), and a radius
-    ``clear`` (n,): every other target point lies at least that far from the reference (−inf: no
-    certificate, the row was queried for its nearest point only); ``margin2`` (n,) the squared
-    distance a point may move with its nearest candidate unchanged; ``sample`` the positions of every
-    16th point at the last call and ``step2`` their median squared move then (NaN before a second
-    call), from which the next move is predicted; ``certified`` whether any row holds K candidates.
+    position ``origin`` (n, 3) at which each point was last queried, the indices ``candidates`` (n, K)
+    of its K nearest target points then (m where fewer lay within the query bound), and a radius
+    ``clear`` (n,): every other target point lies at least that far from the origin (−inf: no
+    certificate, the row was queried for its nearest point only); ``nearest`` (n,) the nearest target
+    point of position ``reference`` (n, 3), and ``margin2`` (n,) the squared distance a point may move
+    from its reference with that nearest point unchanged (the reference is the origin after a query,
+    and moves to where the certificate last passed: the point's distances to its K candidates are
+    known exactly there); ``sample`` the positions of every 16th point at the last call and ``step2``
+    their median squared move then (NaN before a second call), from which the next move is predicted;
+    ``certified`` whether any row holds K candidates.
 
-    Every row is a fact about the target at the row's reference position, whichever call wrote it, so
+    Every row is a fact about the target at the row's origin and reference, whichever call wrote it, so
     the arrays are updated in place (a state handed to a line-search trial stays valid for the loop)."""
 
-    reference: np.ndarray
+    origin: np.ndarray
     candidates: np.ndarray
     clear: np.ndarray
+    reference: np.ndarray
+    nearest: np.ndarray
     margin2: np.ndarray
     sample: np.ndarray
     step2: float = np.nan
@@ -331,6 +336,9 @@ class PointCloudTarget(Target):
         nearest of the K candidates is closer than that, it is the nearest target point (and if no
         candidate lies within ``max_distance`` while D_i − δ_i exceeds it, no target point does); while
         δ_i < (d2_i − d1_i)/2, d1_i and d2_i the two nearest distances at x⁰_i, the nearest has not changed.
+        Where the certificate holds, the distances to the K candidates are known exactly at x_i, so x_i
+        becomes the reference of that cheaper test (with d2_i the next candidate or D_i − δ_i): a point
+        drifting a little at every iteration (ICP) passes it instead of computing its K distances again.
         Only the points without such a certificate are queried again. Registration moves points less
         and less, so late iterations query few points."""
         idx, state = self._nearest_index(x, state, max_distance)
@@ -355,8 +363,8 @@ class PointCloudTarget(Target):
             return self._query(x, 1, max_distance)[1][:, 0], None
         if state is None or len(state.reference) != len(x):
             n, K = len(x), self._k_candidates
-            state = NearestState(x.copy(), np.full((n, K), m), np.full(n, -np.inf), np.full(n, -1.0),
-                                 x[::SAMPLE_EVERY].copy())
+            state = NearestState(x.copy(), np.full((n, K), m), np.full(n, -np.inf), x.copy(), np.full(n, m),
+                                 np.full(n, -1.0), x[::SAMPLE_EVERY].copy())
             idx = self._requery(x, None, state, max_distance, 1)
             return idx, state
         sample = x[::SAMPLE_EVERY]
@@ -369,41 +377,56 @@ class PointCloudTarget(Target):
             return self._requery(x, None, state, max_distance, k), state
         moved = x - state.reference
         delta2 = np.einsum("ij,ij->i", moved, moved)
-        idx = state.candidates[:, 0].copy()
-        check = np.flatnonzero(~(delta2 < state.margin2))  # the others kept their nearest candidate
+        idx = state.nearest.copy()
+        check = np.flatnonzero(~(delta2 < state.margin2))  # the others kept their nearest point
         if not check.size:
             return idx, state
         usable = np.isfinite(np.take(state.clear, check))  # rows queried with K candidates
         cert, rest = check[usable], check[~usable]
         if cert.size:  # np.take rather than fancy indexing: ~3x faster on these row selections
-            best, nearest2 = self._nearest_candidate(np.take(x, cert, axis=0), np.take(state.candidates, cert, axis=0))
+            xc = np.take(x, cert, axis=0)
+            best, nearest2, second2 = self._nearest_candidate(xc, np.take(state.candidates, cert, axis=0))
             nearest = np.sqrt(nearest2)
-            certain = np.take(state.clear, cert) - np.sqrt(np.take(delta2, cert))
+            away = np.take(state.origin, cert, axis=0)
+            away -= xc
+            certain = np.take(state.clear, cert) - np.sqrt(np.einsum("ij,ij->i", away, away))
             is_candidate = nearest <= certain
             none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
             idx[cert] = np.where(is_candidate, best, m)
             rest = np.concatenate([rest, cert[~(is_candidate | none_within)]])
+            # where the certificate passed, the nearest point and the margin to the next nearest (a candidate,
+            # or any other point, at least `certain` away) are known: the row's reference moves there
+            passed = np.flatnonzero(is_candidate & np.isfinite(nearest))
+            if passed.size:
+                rows, near = np.take(cert, passed), np.take(nearest, passed)
+                next_nearest = np.minimum(np.sqrt(np.take(second2, passed)), np.take(certain, passed))
+                state.reference[rows] = np.take(xc, passed, axis=0)
+                state.nearest[rows] = np.take(best, passed)
+                state.margin2[rows] = (0.5 * (next_nearest - near)) ** 2
         if rest.size:  # k = 1 for moves above the target's spacing: no certificate would hold at the next call
             idx[rest] = self._requery(x, rest, state, max_distance, k)
         return idx, state
 
-    def _nearest_candidate(self, x: np.ndarray, cand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For each x_i the nearest of its candidates ``cand`` (r, K) (the first of equals, as argmin) and its
-        squared distance, a candidate column at a time: (r, 3) gathers and a running minimum (measured ~2x
-        faster than one (r, K, 3) gather and an argmin along the short axis)."""
+    def _nearest_candidate(self, x: np.ndarray, cand: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For each x_i the nearest of its candidates ``cand`` (r, K) (the first of equals, as argmin), its
+        squared distance and the squared distance of the next nearest candidate (inf if none), a candidate
+        column at a time: (r, 3) gathers and running minima (measured ~2x faster than one (r, K, 3) gather
+        and an argmin along the short axis)."""
         best = cand[:, 0].copy()
         diff = np.take(self._padded, best, axis=0)
         diff -= x
         d2 = np.einsum("ij,ij->i", diff, diff)
+        second = np.full(len(best), np.inf)
         for c in range(1, cand.shape[1]):
             j = cand[:, c]
             np.take(self._padded, j, axis=0, out=diff)
             diff -= x
             dc = np.einsum("ij,ij->i", diff, diff)
+            np.minimum(second, np.maximum(d2, dc), out=second)
             closer = dc < d2
             np.copyto(d2, dc, where=closer)
             np.copyto(best, j, where=closer)
-        return best, d2
+        return best, d2, second
 
     def _requery(self, x: np.ndarray, rows: np.ndarray | None, state: NearestState, max_distance: float,
                  k: int) -> np.ndarray:
@@ -425,7 +448,8 @@ class PointCloudTarget(Target):
         else:
             d, j = self._query(xr, 1, max_distance)
             clear, margin2 = -np.inf, -1.0
-        state.reference[rows] = xr
+        state.origin[rows] = state.reference[rows] = xr
+        state.nearest[rows] = j[:, 0]
         state.candidates[rows, :k] = j
         if k < state.candidates.shape[1]:
             state.candidates[rows, k:] = len(self.points)
