@@ -241,10 +241,24 @@ def _median(a: np.ndarray) -> float:
     return float((part[h - 1] + part[h]) / 2)
 
 
+def _row_dot(a: np.ndarray, b: np.ndarray | None = None, overwrite: bool = False) -> np.ndarray:
+    """Σ_j a_ij b_ij of (n, 3) rows (b = a if not given), in the order ``np.einsum("ij,ij->i", a, b)`` adds
+    the products on x86-64 (numpy 2: (p_0 + p_2) + p_1, bit-identical to it there; to round-off elsewhere)
+    with three array operations: einsum loops over the 3 products of each row (measured 55 vs 16-22 us
+    for 3861 rows). ``overwrite``: the products may be written into ``a`` (a temporary of the caller)."""
+    if overwrite:
+        t = np.multiply(a, a if b is None else b, out=a)
+    else:
+        t = a * (a if b is None else b)
+    out = t[:, 0] + t[:, 2]
+    out += t[:, 1]
+    return out
+
+
 def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
     """The vectors along the last axis of ``a`` scaled to unit length (``a`` itself when they have it to
     round-off), or a ``ValueError`` naming the (nearly) zero ones."""
-    length = np.sqrt(np.einsum("...j,...j->...", a, a))
+    length = np.sqrt(_row_dot(a.reshape(-1, 3)).reshape(a.shape[:-1]))
     if np.abs(length - 1.0).max(initial=0.0) <= 4 * np.finfo(float).eps:  # unit already (as given normals usually are)
         return a
     bad = ~(length > 1e-12 * max(1.0, float(length.max(initial=0.0))))
@@ -343,7 +357,7 @@ class PointCloudTarget(Target):
         and less, so late iterations query few points."""
         idx, state = self._nearest_index(x, state, max_distance)
         diff = x - self._padded[idx]
-        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        dist = np.sqrt(_row_dot(diff, overwrite=True))
         found = dist <= max_distance
         return np.where(found, dist, np.inf), np.where(found, idx, len(self.points)), state
 
@@ -369,14 +383,14 @@ class PointCloudTarget(Target):
             return idx, state
         sample = x[::SAMPLE_EVERY]
         step = sample - state.sample
-        step2 = _median(np.einsum("ij,ij->i", step, step))
+        step2 = _median(_row_dot(step, overwrite=True))
         predicted2 = step2 * min(1.0, step2 / state.step2) if state.step2 > 0 else step2
         state.sample[...], state.step2 = sample, step2
         k = self._k_candidates if predicted2 < self._spacing**2 else 1
         if not state.certified:  # no row has a certificate: all are queried again
             return self._requery(x, None, state, max_distance, k), state
         moved = x - state.reference
-        delta2 = np.einsum("ij,ij->i", moved, moved)
+        delta2 = _row_dot(moved, overwrite=True)
         idx = state.nearest.copy()
         check = np.flatnonzero(~(delta2 < state.margin2))  # the others kept their nearest point
         if not check.size:
@@ -389,7 +403,7 @@ class PointCloudTarget(Target):
             nearest = np.sqrt(nearest2)
             away = np.take(state.origin, cert, axis=0)
             away -= xc
-            certain = np.take(state.clear, cert) - np.sqrt(np.einsum("ij,ij->i", away, away))
+            certain = np.take(state.clear, cert) - np.sqrt(_row_dot(away, overwrite=True))
             is_candidate = nearest <= certain
             none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
             idx[cert] = np.where(is_candidate, best, m)
@@ -415,13 +429,13 @@ class PointCloudTarget(Target):
         best = cand[:, 0].copy()
         diff = np.take(self._padded, best, axis=0)
         diff -= x
-        d2 = np.einsum("ij,ij->i", diff, diff)
+        d2 = _row_dot(diff, overwrite=True)
         second = np.full(len(best), np.inf)
         for c in range(1, cand.shape[1]):
             j = cand[:, c]
             np.take(self._padded, j, axis=0, out=diff)
             diff -= x
-            dc = np.einsum("ij,ij->i", diff, diff)
+            dc = _row_dot(diff, overwrite=True)
             np.minimum(second, np.maximum(d2, dc), out=second)
             closer = dc < d2
             np.copyto(d2, dc, where=closer)
@@ -495,7 +509,7 @@ class PointCloudTarget(Target):
         f = np.subtract(xw, np.take(self._padded, j, axis=0), out=None if xw is x else xw)
         if frame.scale != 1.0:
             f /= frame.scale
-        if np.isfinite(max_distance) and not (inside := np.einsum("ij,ij->i", f, f) <= max_distance**2).all():
+        if np.isfinite(max_distance) and not (inside := _row_dot(f) <= max_distance**2).all():
             keep = np.flatnonzero(inside)
             j, xs, f = np.take(j, keep), np.take(x, keep, axis=0), np.take(f, keep, axis=0)
         else:
@@ -503,7 +517,7 @@ class PointCloudTarget(Target):
         normal = distance = kappa = dirs = None
         if need != "points":
             normal = np.take(self.normals, j, axis=0)
-            distance = np.einsum("ij,ij->i", f, normal)
+            distance = _row_dot(f, normal)
         if need == "curvatures":
             K, D = self.curvature_data()
             kappa, dirs = np.take(K, j, axis=0) * frame.scale, np.take(D, j, axis=0)

@@ -70,3 +70,23 @@ def test_observable_eigenvalues(points):
         H, _, M = _fast.plane_and_motion(x, normals, d)
         assert np.allclose(_fast.observable_eigenvalues(H, M), eigh(H, M, eigvals_only=True), rtol=1e-9,
                            atol=1e-12 * np.abs(H).max())
+
+
+def test_row_dot_is_einsums_sum():
+    """targets._row_dot adds a row's products in the order np.einsum("ij,ij->i") does on x86-64 (numpy 2):
+    bit-identical there, to round-off everywhere; for every row count (einsum's SIMD loops by length)."""
+    import platform
+
+    from course.registration.targets import _row_dot
+
+    rng = np.random.default_rng(3)
+    exact = platform.machine() in ("x86_64", "AMD64") and int(np.__version__.split(".")[0]) >= 2
+    for n in (*range(1, 20), 257, 3861):
+        a = rng.normal(size=(n, 3)) * 10.0 ** rng.uniform(-6, 6, size=(n, 1))
+        b = rng.normal(size=(n, 3))
+        for u, v in ((a, b), (a, None), (a[::2], b[::2])):
+            ref = np.einsum("ij,ij->i", u, u if v is None else v)
+            got = _row_dot(u.copy(), None if v is None else v, overwrite=True)
+            np.testing.assert_allclose(got, ref, rtol=1e-15, atol=1e-300)
+            if exact:
+                assert np.array_equal(got, ref)

@@ -153,3 +153,26 @@ def test_registration_with_and_without_the_neighbour_cache_is_identical(method):
     brute = np.argmin(((x[:, None, :] - pts[None, :, :]) ** 2).sum(-1), axis=1)
     c = find_correspondences(PointCloudTarget(pts), x, max_distance=0.1, need="points")
     assert np.array_equal(c.target_index, brute[c.index])
+
+
+def test_cached_nearest_neighbours_stay_exact_while_points_drift():
+    """Points drifting a fraction of the spacing per call (as under ICP): rows whose certificate passed
+    take their current position as the reference of the nearest-unchanged test; every answer is still the
+    KD-tree's, and the re-referenced rows are exercised."""
+    rng = np.random.default_rng(7)
+    pts = rng.random((3000, 3))
+    target = PointCloudTarget(pts)
+    ref = cKDTree(pts)
+    spacing = np.median(ref.query(pts, k=2)[0][:, 1])
+    x = rng.random((2000, 3))
+    drift = 0.15 * spacing * rng.normal(size=3)
+    state, moved_reference = None, 0
+    for _ in range(30):
+        x = x + drift + 0.05 * spacing * rng.normal(size=x.shape)
+        d, j, state = target.nearest(x, state, max_distance=3 * spacing)
+        d_ref, j_ref = ref.query(x, distance_upper_bound=3 * spacing)
+        found = np.isfinite(d_ref)
+        assert np.array_equal(np.isfinite(d), found)
+        assert np.array_equal(j[found], j_ref[found]) and np.allclose(d[found], d_ref[found], atol=1e-15)
+        moved_reference = max(moved_reference, int((state.reference != state.origin).any(axis=1).sum()))
+    assert moved_reference > 100
