@@ -46,7 +46,7 @@ def as_points(x: object, name: str = "points", min_points: int = 1) -> np.ndarra
         raise ValueError(f"{name} must be an array of shape (n, 3), got shape {a.shape}")
     if a.shape[0] < min_points:
         raise ValueError(f"{name} needs at least {min_points} points, got {a.shape[0]}")
-    if not np.isfinite(a).all():
+    if not (np.isfinite(a.sum()) or np.isfinite(a).all()):  # a finite sum: all finite (no temporary)
         bad = ~np.isfinite(a)
         rows = np.flatnonzero(bad.any(axis=1))
         raise ValueError(

@@ -255,12 +255,27 @@ def _row_dot(a: np.ndarray, b: np.ndarray | None = None, overwrite: bool = False
     return out
 
 
+UNIT_BLOCK = 8192  # _unit_already: rows per block (buffers that stay in cache instead of arrays of the target's size)
+
+
+def _unit_already(rows: np.ndarray) -> bool:
+    """Whether every row of ``rows`` (r, 3) has unit length to round-off, |‖a‖ − 1| ≤ 4 eps (False for NaN), a
+    block of rows at a time: the same lengths as one pass over all rows, without temporaries of the target's
+    size (200k normals and 400k directions: 2.3 and 6.0 ms as one pass, their page faults included)."""
+    tol = 4 * np.finfo(float).eps
+    for i in range(0, len(rows), UNIT_BLOCK):
+        length = np.sqrt(_row_dot(rows[i:i + UNIT_BLOCK]))
+        if not np.abs(length - 1.0).max(initial=0.0) <= tol:
+            return False
+    return True
+
+
 def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
     """The vectors along the last axis of ``a`` scaled to unit length (``a`` itself when they have it to
     round-off), or a ``ValueError`` naming the (nearly) zero ones."""
-    length = np.sqrt(_row_dot(a.reshape(-1, 3)).reshape(a.shape[:-1]))
-    if np.abs(length - 1.0).max(initial=0.0) <= 4 * np.finfo(float).eps:  # unit already (as given normals usually are)
+    if _unit_already(a.reshape(-1, 3)):  # as given normals usually are
         return a
+    length = np.sqrt(_row_dot(a.reshape(-1, 3)).reshape(a.shape[:-1]))
     bad = ~(length > 1e-12 * max(1.0, float(length.max(initial=0.0))))
     if bad.any():
         rows = np.flatnonzero(bad.reshape(len(a), -1).any(axis=1))
@@ -303,7 +318,7 @@ class PointCloudTarget(Target):
                 raise ValueError(f"curvatures must have shape ({m}, 2) and directions ({m}, 2, 3), got "
                                  f"{curvatures.shape} and {directions.shape}")
             for a, what in ((curvatures, "target curvatures"), (directions, "target directions")):
-                if not np.isfinite(a).all():
+                if not (np.isfinite(a.sum()) or np.isfinite(a).all()):  # a finite sum: all finite (no temporary)
                     rows = np.flatnonzero(~np.isfinite(a.reshape(m, -1)).all(axis=1))
                     raise ValueError(f"{what} contain NaN or inf in {rows.size} rows (first row {int(rows[0])})")
             directions = _unit_rows(directions, "target directions")
@@ -313,7 +328,7 @@ class PointCloudTarget(Target):
         self._kdtree = KDTree(self.points, leafsize=KDTREE_LEAFSIZE)  # nearest-neighbour queries (_query)
         self._padded = np.vstack([self.points, np.full((1, 3), np.inf)])  # index m: "no point"
         sample = self.points[:: max(1, m // 64)]
-        self._spacing = float(np.median(self._query(sample, 2, np.inf)[0][:, 1]))  # typical point spacing
+        self._spacing = _median(self._query(sample, 2, np.inf)[0][:, 1])  # typical point spacing (np.median's value)
 
     def __len__(self) -> int:
         return len(self.points)
