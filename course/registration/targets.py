@@ -210,7 +210,9 @@ class NearestState:
     and moves to where the certificate last passed: the point's distances to its K candidates are
     known exactly there); ``sample`` the positions of every 16th point at the last call and ``step2``
     their median squared move then (NaN before a second call), from which the next move is predicted;
-    ``certified`` whether any row holds K candidates.
+    ``certified`` whether any row holds K candidates; ``none_bound``: a row whose ``nearest`` is m with a
+    margin has no target point within that distance of any position inside its margin (a call with a
+    larger ``max_distance`` checks those rows again).
 
     Every row is a fact about the target at the row's origin and reference, whichever call wrote it, so
     the arrays are updated in place (a state handed to a line-search trial stays valid for the loop)."""
@@ -224,6 +226,7 @@ class NearestState:
     sample: np.ndarray
     step2: float = np.nan
     certified: bool = False  # some row holds K candidates (before that every row is queried again)
+    none_bound: float = np.inf  # rows with nearest m and a margin: no target point within this distance
 
 
 SAMPLE_EVERY = 16  # NearestState.sample: the rows whose moves predict the next one
@@ -407,7 +410,10 @@ class PointCloudTarget(Target):
         moved = x - state.reference
         delta2 = _row_dot(moved, overwrite=True)
         idx = state.nearest.copy()
-        check = np.flatnonzero(~(delta2 < state.margin2))  # the others kept their nearest point
+        keep = delta2 < state.margin2  # these kept their nearest point (or still have none within the bound)
+        if max_distance > state.none_bound:
+            keep &= state.nearest < m
+        check = np.flatnonzero(~keep)
         if not check.size:
             return idx, state
         usable = np.isfinite(np.take(state.clear, check))  # rows queried with K candidates
@@ -432,6 +438,16 @@ class PointCloudTarget(Target):
                 state.reference[rows] = np.take(xc, passed, axis=0)
                 state.nearest[rows] = np.take(best, passed)
                 state.margin2[rows] = (0.5 * (next_nearest - near)) ** 2
+            # no target point within max_distance: every one lies at least `certain` away (< nearest here), so
+            # none does from the positions closer than certain - max_distance (for bounds up to max_distance)
+            empty = np.flatnonzero(none_within)
+            if empty.size:
+                rows = np.take(cert, empty)
+                gap = np.take(certain, empty) - max_distance
+                state.reference[rows] = np.take(xc, empty, axis=0)
+                state.nearest[rows] = m
+                state.margin2[rows] = gap * gap
+                state.none_bound = min(state.none_bound, max_distance)
         if rest.size:  # k = 1 for moves above the target's spacing: no certificate would hold at the next call
             idx[rest] = self._requery(x, rest, state, max_distance, k)
         return idx, state

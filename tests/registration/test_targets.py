@@ -176,3 +176,26 @@ def test_cached_nearest_neighbours_stay_exact_while_points_drift():
         assert np.array_equal(j[found], j_ref[found]) and np.allclose(d[found], d_ref[found], atol=1e-15)
         moved_reference = max(moved_reference, int((state.reference != state.origin).any(axis=1).sum()))
     assert moved_reference > 100
+
+
+def test_cached_no_neighbour_within_the_bound_stays_exact():
+    """Points with no target point within max_distance keep that answer while they drift inside its margin;
+    a call with a larger bound (a line-search trial asks with none) finds their nearest points again."""
+    rng = np.random.default_rng(8)
+    pts = rng.random((2000, 3))
+    target = PointCloudTarget(pts)
+    ref = cKDTree(pts)
+    spacing = np.median(ref.query(pts, k=2)[0][:, 1])
+    x = np.vstack([rng.random((1000, 3)), rng.random((1000, 3)) + [0.0, 0.0, 1.0 + 4 * spacing]])  # half far off
+    bound = 6 * spacing
+    state, empty_rows = None, 0
+    for i in range(25):
+        x = x + 0.1 * spacing * rng.normal(size=x.shape)
+        for b in ((bound, np.inf) if i % 5 == 4 else (bound,)):
+            d, j, state = target.nearest(x, state, max_distance=b)
+            d_ref, j_ref = ref.query(x, distance_upper_bound=b)
+            found = np.isfinite(d_ref)
+            assert np.array_equal(np.isfinite(d), found)
+            assert np.array_equal(j[found], j_ref[found]) and np.allclose(d[found], d_ref[found], atol=1e-15)
+        empty_rows = max(empty_rows, int(((state.nearest == len(pts)) & (state.margin2 > 0)).sum()))
+    assert empty_rows > 100
