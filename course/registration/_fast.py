@@ -8,6 +8,7 @@ single BLAS call. Every function takes arrays the loop has validated already.
 from __future__ import annotations
 
 import numpy as np
+from numpy.linalg import _umath_linalg  # the gufuncs behind np.linalg.cholesky, inv, eigh
 
 __all__ = ["moments", "motion_matrix", "plane_system", "plane_and_motion", "observable_step", "rigid_motion",
            "observable_eigenvalues"]
@@ -89,14 +90,33 @@ def plane_and_motion(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple
     return G[:6, :6], G[:6, 6].copy(), _motion_from_moments(G[7:10, 7:10], G[7:10, 10], G[10, 10])
 
 
+def _inverse_cholesky(M: np.ndarray) -> np.ndarray:
+    """``np.linalg.inv(np.linalg.cholesky(M))`` (the same LAPACK calls, numpy's gufuncs without the
+    wrappers' checks: ~40 us less per 6x6 step); ``LinAlgError`` as cholesky's when M is not positive definite."""
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
+        Li = _umath_linalg.inv(_umath_linalg.cholesky_lo(M, signature="d->d"), signature="d->d")
+    if not np.isfinite(Li).all():
+        raise np.linalg.LinAlgError("Matrix is not positive definite")
+    return Li
+
+
+def _eigh(A: np.ndarray, vectors: bool = True):
+    """``np.linalg.eigh(A)`` (or ``eigvalsh``) through numpy's gufunc, ``LinAlgError`` if it does not converge."""
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
+        out = _umath_linalg.eigh_lo(A, signature="d->dd") if vectors else _umath_linalg.eigvalsh_lo(A, signature="d->d")
+    if not np.isfinite(out[0] if vectors else out).all():
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
+    return out
+
+
 def observable_step(H: np.ndarray, b: np.ndarray, M: np.ndarray, rtol: float) -> np.ndarray:
     """``solve_observable(H, b, M, rtol).step`` (:func:`course.registration.newton.solve_observable`):
     the generalised eigenproblem H v = λ M v reduced to a standard one with the Cholesky factor
     M = L Lᵀ, A = L⁻¹ H L⁻ᵀ = W Λ Wᵀ, v_k = L⁻ᵀ w_k (what LAPACK's sygv does), with numpy's
     small-matrix routines instead of scipy's checked wrapper."""
-    Li = np.linalg.inv(np.linalg.cholesky(M))
+    Li = _inverse_cholesky(M)
     A = Li @ (0.5 * (H + H.T)) @ Li.T
-    lam, W = np.linalg.eigh(0.5 * (A + A.T))
+    lam, W = _eigh(0.5 * (A + A.T))
     lam_max = lam[-1]
     if not lam_max > 0:
         return np.zeros(6)
@@ -111,9 +131,9 @@ def observable_step(H: np.ndarray, b: np.ndarray, M: np.ndarray, rtol: float) ->
 def observable_eigenvalues(H: np.ndarray, M: np.ndarray) -> np.ndarray:
     """The generalised eigenvalues λ of H v = λ M v, ascending (those of ``solve_observable``), by the
     Cholesky whitening of :func:`observable_step`."""
-    Li = np.linalg.inv(np.linalg.cholesky(M))
+    Li = _inverse_cholesky(M)
     A = Li @ (0.5 * (H + H.T)) @ Li.T
-    return np.linalg.eigvalsh(0.5 * (A + A.T))
+    return _eigh(0.5 * (A + A.T), vectors=False)
 
 
 def rigid_motion(x: np.ndarray, y: np.ndarray) -> np.ndarray:
