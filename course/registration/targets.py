@@ -201,24 +201,32 @@ class SurfaceTarget(Target):
 @dataclass
 class NearestState:
     """What :meth:`PointCloudTarget.nearest` keeps between calls for the same source points: the
-    position ``reference`` (n, 3) at which each point was last queried, the indices ``candidates``
-    (n, K) of its K nearest target points then (m where fewer lay within the query bound), and a radius
-    ``clear`` (n,): every other target point lies at least that far from the reference (−inf: no
-    certificate, the row was queried for its nearest point only); ``margin2`` (n,) the squared
-    distance a point may move with its nearest candidate unchanged; ``sample`` the positions of every
-    16th point at the last call and ``step2`` their median squared move then (NaN before a second
-    call), from which the next move is predicted; ``certified`` whether any row holds K candidates.
+    position ``origin`` (n, 3) at which each point was last queried, the indices ``candidates`` (n, K)
+    of its K nearest target points then (m where fewer lay within the query bound), and a radius
+    ``clear`` (n,): every other target point lies at least that far from the origin (−inf: no
+    certificate, the row was queried for its nearest point only); ``nearest`` (n,) the nearest target
+    point of position ``reference`` (n, 3), and ``margin2`` (n,) the squared distance a point may move
+    from its reference with that nearest point unchanged (the reference is the origin after a query,
+    and moves to where the certificate last passed: the point's distances to its K candidates are
+    known exactly there); ``sample`` the positions of every 16th point at the last call and ``step2``
+    their median squared move then (NaN before a second call), from which the next move is predicted;
+    ``certified`` whether any row holds K candidates; ``none_bound``: a row whose ``nearest`` is m with a
+    margin has no target point within that distance of any position inside its margin (a call with a
+    larger ``max_distance`` checks those rows again).
 
-    Every row is a fact about the target at the row's reference position, whichever call wrote it, so
+    Every row is a fact about the target at the row's origin and reference, whichever call wrote it, so
     the arrays are updated in place (a state handed to a line-search trial stays valid for the loop)."""
 
-    reference: np.ndarray
+    origin: np.ndarray
     candidates: np.ndarray
     clear: np.ndarray
+    reference: np.ndarray
+    nearest: np.ndarray
     margin2: np.ndarray
     sample: np.ndarray
     step2: float = np.nan
     certified: bool = False  # some row holds K candidates (before that every row is queried again)
+    none_bound: float = np.inf  # rows with nearest m and a margin: no target point within this distance
 
 
 SAMPLE_EVERY = 16  # NearestState.sample: the rows whose moves predict the next one
@@ -236,12 +244,41 @@ def _median(a: np.ndarray) -> float:
     return float((part[h - 1] + part[h]) / 2)
 
 
+def _row_dot(a: np.ndarray, b: np.ndarray | None = None, overwrite: bool = False) -> np.ndarray:
+    """Σ_j a_ij b_ij of (n, 3) rows (b = a if not given), in the order ``np.einsum("ij,ij->i", a, b)`` adds
+    the products on x86-64 (numpy 2: (p_0 + p_2) + p_1, bit-identical to it there; to round-off elsewhere)
+    with three array operations: einsum loops over the 3 products of each row (measured 55 vs 16-22 us
+    for 3861 rows). ``overwrite``: the products may be written into ``a`` (a temporary of the caller)."""
+    if overwrite:
+        t = np.multiply(a, a if b is None else b, out=a)
+    else:
+        t = a * (a if b is None else b)
+    out = t[:, 0] + t[:, 2]
+    out += t[:, 1]
+    return out
+
+
+UNIT_BLOCK = 8192  # _unit_already: rows per block (buffers that stay in cache instead of arrays of the target's size)
+
+
+def _unit_already(rows: np.ndarray) -> bool:
+    """Whether every row of ``rows`` (r, 3) has unit length to round-off, |‖a‖ − 1| ≤ 4 eps (False for NaN), a
+    block of rows at a time: the same lengths as one pass over all rows, without temporaries of the target's
+    size (200k normals and 400k directions: 2.3 and 6.0 ms as one pass, their page faults included)."""
+    tol = 4 * np.finfo(float).eps
+    for i in range(0, len(rows), UNIT_BLOCK):
+        length = np.sqrt(_row_dot(rows[i:i + UNIT_BLOCK]))
+        if not np.abs(length - 1.0).max(initial=0.0) <= tol:
+            return False
+    return True
+
+
 def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
     """The vectors along the last axis of ``a`` scaled to unit length (``a`` itself when they have it to
     round-off), or a ``ValueError`` naming the (nearly) zero ones."""
-    length = np.sqrt(np.einsum("...j,...j->...", a, a))
-    if np.abs(length - 1.0).max(initial=0.0) <= 4 * np.finfo(float).eps:  # unit already (as given normals usually are)
+    if _unit_already(a.reshape(-1, 3)):  # as given normals usually are
         return a
+    length = np.sqrt(_row_dot(a.reshape(-1, 3)).reshape(a.shape[:-1]))
     bad = ~(length > 1e-12 * max(1.0, float(length.max(initial=0.0))))
     if bad.any():
         rows = np.flatnonzero(bad.reshape(len(a), -1).any(axis=1))
@@ -284,7 +321,7 @@ class PointCloudTarget(Target):
                 raise ValueError(f"curvatures must have shape ({m}, 2) and directions ({m}, 2, 3), got "
                                  f"{curvatures.shape} and {directions.shape}")
             for a, what in ((curvatures, "target curvatures"), (directions, "target directions")):
-                if not np.isfinite(a).all():
+                if not (np.isfinite(a.sum()) or np.isfinite(a).all()):  # a finite sum: all finite (no temporary)
                     rows = np.flatnonzero(~np.isfinite(a.reshape(m, -1)).all(axis=1))
                     raise ValueError(f"{what} contain NaN or inf in {rows.size} rows (first row {int(rows[0])})")
             directions = _unit_rows(directions, "target directions")
@@ -294,7 +331,7 @@ class PointCloudTarget(Target):
         self._kdtree = KDTree(self.points, leafsize=KDTREE_LEAFSIZE)  # nearest-neighbour queries (_query)
         self._padded = np.vstack([self.points, np.full((1, 3), np.inf)])  # index m: "no point"
         sample = self.points[:: max(1, m // 64)]
-        self._spacing = float(np.median(self._query(sample, 2, np.inf)[0][:, 1]))  # typical point spacing
+        self._spacing = _median(self._query(sample, 2, np.inf)[0][:, 1])  # typical point spacing (np.median's value)
 
     def __len__(self) -> int:
         return len(self.points)
@@ -331,11 +368,14 @@ class PointCloudTarget(Target):
         nearest of the K candidates is closer than that, it is the nearest target point (and if no
         candidate lies within ``max_distance`` while D_i − δ_i exceeds it, no target point does); while
         δ_i < (d2_i − d1_i)/2, d1_i and d2_i the two nearest distances at x⁰_i, the nearest has not changed.
+        Where the certificate holds, the distances to the K candidates are known exactly at x_i, so x_i
+        becomes the reference of that cheaper test (with d2_i the next candidate or D_i − δ_i): a point
+        drifting a little at every iteration (ICP) passes it instead of computing its K distances again.
         Only the points without such a certificate are queried again. Registration moves points less
         and less, so late iterations query few points."""
         idx, state = self._nearest_index(x, state, max_distance)
         diff = x - self._padded[idx]
-        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        dist = np.sqrt(_row_dot(diff, overwrite=True))
         found = dist <= max_distance
         return np.where(found, dist, np.inf), np.where(found, idx, len(self.points)), state
 
@@ -355,55 +395,83 @@ class PointCloudTarget(Target):
             return self._query(x, 1, max_distance)[1][:, 0], None
         if state is None or len(state.reference) != len(x):
             n, K = len(x), self._k_candidates
-            state = NearestState(x.copy(), np.full((n, K), m), np.full(n, -np.inf), np.full(n, -1.0),
-                                 x[::SAMPLE_EVERY].copy())
+            state = NearestState(x.copy(), np.full((n, K), m), np.full(n, -np.inf), x.copy(), np.full(n, m),
+                                 np.full(n, -1.0), x[::SAMPLE_EVERY].copy())
             idx = self._requery(x, None, state, max_distance, 1)
             return idx, state
         sample = x[::SAMPLE_EVERY]
         step = sample - state.sample
-        step2 = _median(np.einsum("ij,ij->i", step, step))
+        step2 = _median(_row_dot(step, overwrite=True))
         predicted2 = step2 * min(1.0, step2 / state.step2) if state.step2 > 0 else step2
         state.sample[...], state.step2 = sample, step2
         k = self._k_candidates if predicted2 < self._spacing**2 else 1
         if not state.certified:  # no row has a certificate: all are queried again
             return self._requery(x, None, state, max_distance, k), state
         moved = x - state.reference
-        delta2 = np.einsum("ij,ij->i", moved, moved)
-        idx = state.candidates[:, 0].copy()
-        check = np.flatnonzero(~(delta2 < state.margin2))  # the others kept their nearest candidate
+        delta2 = _row_dot(moved, overwrite=True)
+        idx = state.nearest.copy()
+        keep = delta2 < state.margin2  # these kept their nearest point (or still have none within the bound)
+        if max_distance > state.none_bound:
+            keep &= state.nearest < m
+        check = np.flatnonzero(~keep)
         if not check.size:
             return idx, state
         usable = np.isfinite(np.take(state.clear, check))  # rows queried with K candidates
         cert, rest = check[usable], check[~usable]
         if cert.size:  # np.take rather than fancy indexing: ~3x faster on these row selections
-            best, nearest2 = self._nearest_candidate(np.take(x, cert, axis=0), np.take(state.candidates, cert, axis=0))
+            xc = np.take(x, cert, axis=0)
+            best, nearest2, second2 = self._nearest_candidate(xc, np.take(state.candidates, cert, axis=0))
             nearest = np.sqrt(nearest2)
-            certain = np.take(state.clear, cert) - np.sqrt(np.take(delta2, cert))
+            away = np.take(state.origin, cert, axis=0)
+            away -= xc
+            certain = np.take(state.clear, cert) - np.sqrt(_row_dot(away, overwrite=True))
             is_candidate = nearest <= certain
             none_within = ~is_candidate & (nearest > max_distance) & (certain > max_distance)
             idx[cert] = np.where(is_candidate, best, m)
             rest = np.concatenate([rest, cert[~(is_candidate | none_within)]])
+            # where the certificate passed, the nearest point and the margin to the next nearest (a candidate,
+            # or any other point, at least `certain` away) are known: the row's reference moves there
+            passed = np.flatnonzero(is_candidate & np.isfinite(nearest))
+            if passed.size:
+                rows, near = np.take(cert, passed), np.take(nearest, passed)
+                next_nearest = np.minimum(np.sqrt(np.take(second2, passed)), np.take(certain, passed))
+                state.reference[rows] = np.take(xc, passed, axis=0)
+                state.nearest[rows] = np.take(best, passed)
+                state.margin2[rows] = (0.5 * (next_nearest - near)) ** 2
+            # no target point within max_distance: every one lies at least `certain` away (< nearest here), so
+            # none does from the positions closer than certain - max_distance (for bounds up to max_distance)
+            empty = np.flatnonzero(none_within)
+            if empty.size:
+                rows = np.take(cert, empty)
+                gap = np.take(certain, empty) - max_distance
+                state.reference[rows] = np.take(xc, empty, axis=0)
+                state.nearest[rows] = m
+                state.margin2[rows] = gap * gap
+                state.none_bound = min(state.none_bound, max_distance)
         if rest.size:  # k = 1 for moves above the target's spacing: no certificate would hold at the next call
             idx[rest] = self._requery(x, rest, state, max_distance, k)
         return idx, state
 
-    def _nearest_candidate(self, x: np.ndarray, cand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For each x_i the nearest of its candidates ``cand`` (r, K) (the first of equals, as argmin) and its
-        squared distance, a candidate column at a time: (r, 3) gathers and a running minimum (measured ~2x
-        faster than one (r, K, 3) gather and an argmin along the short axis)."""
+    def _nearest_candidate(self, x: np.ndarray, cand: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For each x_i the nearest of its candidates ``cand`` (r, K) (the first of equals, as argmin), its
+        squared distance and the squared distance of the next nearest candidate (inf if none), a candidate
+        column at a time: (r, 3) gathers and running minima (measured ~2x faster than one (r, K, 3) gather
+        and an argmin along the short axis)."""
         best = cand[:, 0].copy()
         diff = np.take(self._padded, best, axis=0)
         diff -= x
-        d2 = np.einsum("ij,ij->i", diff, diff)
+        d2 = _row_dot(diff, overwrite=True)
+        second = np.full(len(best), np.inf)
         for c in range(1, cand.shape[1]):
             j = cand[:, c]
             np.take(self._padded, j, axis=0, out=diff)
             diff -= x
-            dc = np.einsum("ij,ij->i", diff, diff)
+            dc = _row_dot(diff, overwrite=True)
+            np.minimum(second, np.maximum(d2, dc), out=second)
             closer = dc < d2
             np.copyto(d2, dc, where=closer)
             np.copyto(best, j, where=closer)
-        return best, d2
+        return best, d2, second
 
     def _requery(self, x: np.ndarray, rows: np.ndarray | None, state: NearestState, max_distance: float,
                  k: int) -> np.ndarray:
@@ -425,7 +493,8 @@ class PointCloudTarget(Target):
         else:
             d, j = self._query(xr, 1, max_distance)
             clear, margin2 = -np.inf, -1.0
-        state.reference[rows] = xr
+        state.origin[rows] = state.reference[rows] = xr
+        state.nearest[rows] = j[:, 0]
         state.candidates[rows, :k] = j
         if k < state.candidates.shape[1]:
             state.candidates[rows, k:] = len(self.points)
@@ -471,7 +540,7 @@ class PointCloudTarget(Target):
         f = np.subtract(xw, np.take(self._padded, j, axis=0), out=None if xw is x else xw)
         if frame.scale != 1.0:
             f /= frame.scale
-        if np.isfinite(max_distance) and not (inside := np.einsum("ij,ij->i", f, f) <= max_distance**2).all():
+        if np.isfinite(max_distance) and not (inside := _row_dot(f) <= max_distance**2).all():
             keep = np.flatnonzero(inside)
             j, xs, f = np.take(j, keep), np.take(x, keep, axis=0), np.take(f, keep, axis=0)
         else:
@@ -479,7 +548,7 @@ class PointCloudTarget(Target):
         normal = distance = kappa = dirs = None
         if need != "points":
             normal = np.take(self.normals, j, axis=0)
-            distance = np.einsum("ij,ij->i", f, normal)
+            distance = _row_dot(f, normal)
         if need == "curvatures":
             K, D = self.curvature_data()
             kappa, dirs = np.take(K, j, axis=0) * frame.scale, np.take(D, j, axis=0)

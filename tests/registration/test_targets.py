@@ -153,3 +153,49 @@ def test_registration_with_and_without_the_neighbour_cache_is_identical(method):
     brute = np.argmin(((x[:, None, :] - pts[None, :, :]) ** 2).sum(-1), axis=1)
     c = find_correspondences(PointCloudTarget(pts), x, max_distance=0.1, need="points")
     assert np.array_equal(c.target_index, brute[c.index])
+
+
+def test_cached_nearest_neighbours_stay_exact_while_points_drift():
+    """Points drifting a fraction of the spacing per call (as under ICP): rows whose certificate passed
+    take their current position as the reference of the nearest-unchanged test; every answer is still the
+    KD-tree's, and the re-referenced rows are exercised."""
+    rng = np.random.default_rng(7)
+    pts = rng.random((3000, 3))
+    target = PointCloudTarget(pts)
+    ref = cKDTree(pts)
+    spacing = np.median(ref.query(pts, k=2)[0][:, 1])
+    x = rng.random((2000, 3))
+    drift = 0.15 * spacing * rng.normal(size=3)
+    state, moved_reference = None, 0
+    for _ in range(30):
+        x = x + drift + 0.05 * spacing * rng.normal(size=x.shape)
+        d, j, state = target.nearest(x, state, max_distance=3 * spacing)
+        d_ref, j_ref = ref.query(x, distance_upper_bound=3 * spacing)
+        found = np.isfinite(d_ref)
+        assert np.array_equal(np.isfinite(d), found)
+        assert np.array_equal(j[found], j_ref[found]) and np.allclose(d[found], d_ref[found], atol=1e-15)
+        moved_reference = max(moved_reference, int((state.reference != state.origin).any(axis=1).sum()))
+    assert moved_reference > 100
+
+
+def test_cached_no_neighbour_within_the_bound_stays_exact():
+    """Points with no target point within max_distance keep that answer while they drift inside its margin;
+    a call with a larger bound (a line-search trial asks with none) finds their nearest points again."""
+    rng = np.random.default_rng(8)
+    pts = rng.random((2000, 3))
+    target = PointCloudTarget(pts)
+    ref = cKDTree(pts)
+    spacing = np.median(ref.query(pts, k=2)[0][:, 1])
+    x = np.vstack([rng.random((1000, 3)), rng.random((1000, 3)) + [0.0, 0.0, 1.0 + 4 * spacing]])  # half far off
+    bound = 6 * spacing
+    state, empty_rows = None, 0
+    for i in range(25):
+        x = x + 0.1 * spacing * rng.normal(size=x.shape)
+        for b in ((bound, np.inf) if i % 5 == 4 else (bound,)):
+            d, j, state = target.nearest(x, state, max_distance=b)
+            d_ref, j_ref = ref.query(x, distance_upper_bound=b)
+            found = np.isfinite(d_ref)
+            assert np.array_equal(np.isfinite(d), found)
+            assert np.array_equal(j[found], j_ref[found]) and np.allclose(d[found], d_ref[found], atol=1e-15)
+        empty_rows = max(empty_rows, int(((state.nearest == len(pts)) & (state.margin2 > 0)).sum()))
+    assert empty_rows > 100
