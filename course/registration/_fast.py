@@ -8,7 +8,14 @@ single BLAS call. Every function takes arrays the loop has validated already.
 from __future__ import annotations
 
 import numpy as np
-from numpy.linalg import _umath_linalg  # the gufuncs behind np.linalg.cholesky, inv, eigh
+
+try:  # the gufuncs behind np.linalg.cholesky, inv and eigh (private to numpy: else the public functions)
+    from numpy.linalg import _umath_linalg
+
+    if not all(hasattr(_umath_linalg, f) for f in ("cholesky_lo", "inv", "eigh_lo", "eigvalsh_lo")):
+        _umath_linalg = None
+except ImportError:  # pragma: no cover - a numpy that moved them
+    _umath_linalg = None
 
 __all__ = ["moments", "motion_matrix", "plane_system", "plane_and_motion", "observable_step", "rigid_motion",
            "observable_eigenvalues"]
@@ -93,6 +100,8 @@ def plane_and_motion(x: np.ndarray, normals: np.ndarray, d: np.ndarray) -> tuple
 def _inverse_cholesky(M: np.ndarray) -> np.ndarray:
     """``np.linalg.inv(np.linalg.cholesky(M))`` (the same LAPACK calls, numpy's gufuncs without the
     wrappers' checks: ~40 us less per 6x6 step); ``LinAlgError`` as cholesky's when M is not positive definite."""
+    if _umath_linalg is None:
+        return np.linalg.inv(np.linalg.cholesky(M))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
         Li = _umath_linalg.inv(_umath_linalg.cholesky_lo(M, signature="d->d"), signature="d->d")
     if not np.isfinite(Li).all():
@@ -102,6 +111,8 @@ def _inverse_cholesky(M: np.ndarray) -> np.ndarray:
 
 def _eigh(A: np.ndarray, vectors: bool = True):
     """``np.linalg.eigh(A)`` (or ``eigvalsh``) through numpy's gufunc, ``LinAlgError`` if it does not converge."""
+    if _umath_linalg is None:
+        return np.linalg.eigh(A) if vectors else np.linalg.eigvalsh(A)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
         out = _umath_linalg.eigh_lo(A, signature="d->dd") if vectors else _umath_linalg.eigvalsh_lo(A, signature="d->d")
     if not np.isfinite(out[0] if vectors else out).all():

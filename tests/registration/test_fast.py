@@ -87,6 +87,19 @@ def test_row_dot_is_einsums_sum():
         for u, v in ((a, b), (a, None), (a[::2], b[::2])):
             ref = np.einsum("ij,ij->i", u, u if v is None else v)
             got = _row_dot(u.copy(), None if v is None else v, overwrite=True)
-            np.testing.assert_allclose(got, ref, rtol=1e-15, atol=1e-300)
+            scale = (np.abs(u) * np.abs(u if v is None else v)).sum(axis=1)  # round-off of a 3-term sum
+            assert np.all(np.abs(got - ref) <= 4 * np.finfo(float).eps * scale)
             if exact:
                 assert np.array_equal(got, ref)
+
+
+
+def test_the_6x6_solves_without_numpys_private_gufuncs(points, monkeypatch):
+    """_fast falls back to np.linalg's public functions where numpy lacks the private gufuncs: the
+    same step and eigenvalues."""
+    _, x, n, d = points
+    H, b, M = _fast.plane_and_motion(x, n, d)
+    step, eigenvalues = _fast.observable_step(H, b, M, 1e-6), _fast.observable_eigenvalues(H, M)
+    monkeypatch.setattr(_fast, "_umath_linalg", None)
+    assert np.allclose(_fast.observable_step(H, b, M, 1e-6), step, rtol=1e-12, atol=1e-15)
+    assert np.allclose(_fast.observable_eigenvalues(H, M), eigenvalues, rtol=1e-12, atol=1e-15 * np.abs(H).max())
