@@ -111,10 +111,12 @@ def make_pairs(quick: bool, rng: np.random.Generator, names=PAIRS):
 
 def best_times(fns, repeats: int) -> list[float]:
     """The best wall time of each function over ``repeats`` rounds, each round calling them in turn (so
-    that a shared machine's changing load weighs on all of them alike)."""
+    that a shared machine's changing load weighs on all of them alike), in the reverse order every
+    other round (the call timed first in a round was measured up to 20 % slower)."""
     best = [np.inf] * len(fns)
-    for _ in range(repeats):
-        for i, fn in enumerate(fns):
+    for r in range(repeats):
+        order = list(enumerate(fns))
+        for i, fn in order[::-1] if r % 2 else order:
             t0 = time.perf_counter()
             fn()
             best[i] = min(best[i], time.perf_counter() - t0)
