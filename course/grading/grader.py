@@ -364,6 +364,21 @@ def _without_demonstrations(submission, cells, graded: set[str]):
     return kept, len(cells) - len(kept)
 
 
+def _without_released_demonstrations(submission, cells, source, graded: set[str]):
+    """For grading: ``cells`` without the exercise's own "See it work" cells as released (the code
+    cells that follow the source's last grade cell), where they follow the submission's last grade
+    cell unchanged, or are locked. They grade nothing: the checks call only the answers, and in the
+    notebook each question's checks ran before them. Every cell the student wrote or changed runs."""
+    last = max((i for i, c in enumerate(source["cells"]) if fmt.is_autograded(c)), default=None)
+    mine = max((i for i, c in enumerate(submission["cells"]) if fmt.grade_id(c) in graded), default=None)
+    if last is None or mine is None:
+        return cells
+    after = [c for c in source["cells"][last + 1:] if c.get("cell_type") == "code"]
+    locked = {fmt.grade_id(c) for c in after if fmt.is_locked(c) and fmt.grade_id(c)}
+    released = {str(c.get("source", "")).strip() for c in after if not fmt.grade_id(c)}
+    return [c for c in cells if not (c[1] in locked or (c[0] > mine and c[1] is None and str(c[2]).strip() in released))]
+
+
 def _answers(submission, manual: list[fmt.ManualQuestion]) -> list[ManualAnswer]:
     cells = {fmt.grade_id(c): c for c in reversed(submission["cells"]) if fmt.grade_id(c)}
     out = []
@@ -470,7 +485,9 @@ def grade(
         cells, skipped = _without_demonstrations(submission, cells, {q.grade_id for q in auto})
         if skipped:
             notes.append(f"this self-check skipped the code cells after the last question ({skipped}): they earn no "
-                         "points (\"See it work\"); grading runs every cell")
+                         "points (\"See it work\"); grading runs those you wrote or changed")
+    else:
+        cells = _without_released_demonstrations(submission, cells, source, {q.grade_id for q in auto})
     plan = plan if plan is not None else isolation.probe()
     request = {
         "cells": cells, "tests": tests, "cell_timeout": cell_timeout, "timeout": timeout, "memory": int(memory),

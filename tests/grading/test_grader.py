@@ -289,3 +289,32 @@ def test_run_all_on_an_untouched_exercise_reaches_every_question(warmup, tmp_pat
     NotebookClient(nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     reports = ["".join(o.get("text", "") for o in c.outputs) for c in nb.cells if fmt.is_autograded(c)]
     assert len(reports) == 2 and all("checks failed" in r and "Hidden checks also run" in r for r in reports), reports
+
+
+def test_grading_leaves_out_only_the_released_demonstrations():
+    """The exercise's own "See it work" cells (after its last grade cell: locked ones, and plain ones
+    the submission kept unchanged after its last grade cell) grade nothing and are not run; a cell the
+    student changed or added there runs, as does everything before the last question."""
+    demo = "plot(f())  # See it work"
+    source = nbformat.v4.new_notebook(cells=[
+        _cell("import numpy as np", "setup", locked=True),
+        nbformat.v4.new_code_cell(demo),  # a plain cell before the last question: runs
+        _cell("def f():\n    ### BEGIN SOLUTION\n    return 1\n    ### END SOLUTION", "f_answer", solution=True),
+        _cell("def test_f(student): ...", "f_tests", grade=True, locked=True, points=1),
+        _cell("show(f())", "see_it_work", locked=True),
+        nbformat.v4.new_code_cell(demo),
+    ])
+    submission = nbformat.v4.new_notebook(cells=[
+        _cell("import numpy as np", "setup", locked=True),
+        nbformat.v4.new_code_cell(demo),
+        _cell("def f():\n    return 1", "f_answer", solution=True),
+        _cell("def test_f(student): ...", "f_tests", grade=True, locked=True, points=1),
+        _cell("show(f())", "see_it_work", locked=True),
+        nbformat.v4.new_code_cell(demo + "\n"),  # unchanged (but for white space)
+        nbformat.v4.new_code_cell(demo + "  # mine now"),  # changed: the student's
+        nbformat.v4.new_code_cell("def f():\n    return 2"),  # added after the last question: counts
+    ])
+    cells, _ = grader.program(submission, source)
+    kept = grader._without_released_demonstrations(submission, cells, source, {"f_tests"})
+    assert [i for i, _, _ in kept] == [0, 1, 2, 6, 7]
+    assert [i for i, _, _ in cells] == [0, 1, 2, 4, 5, 6, 7]  # (what program() alone runs)
