@@ -177,8 +177,7 @@ def _serve(control: socket.socket) -> None:  # pragma: no cover - runs in the wa
         reply = socket.socket(fileno=reply_fd)
         pid = os.fork()
         if pid == 0:
-            _worker(order["args"], events, log, keep=[control, reply, *[r for _, r in children.values()]],
-                    pidfds=list(children))
+            _worker(order["args"], events, log, sockets=[control, reply, *[r for _, r in children.values()]])
         os.close(events)
         os.close(log)
         children[os.pidfd_open(pid)] = (pid, reply)
@@ -192,15 +191,13 @@ def _send(reply: socket.socket, message: dict) -> None:  # pragma: no cover - ru
         pass  # the grader stopped waiting
 
 
-def _worker(args: list[str], events: int, log: int, keep, pidfds) -> None:  # pragma: no cover - a fork
-    """In the forked worker: the warm process's sockets closed, stdout and stderr to the log, then
-    the worker."""
+def _worker(args: list[str], events: int, log: int, sockets) -> None:  # pragma: no cover - a fork
+    """In the forked worker: every descriptor of the warm process closed (its socket objects first
+    let go of theirs), stdout and stderr to the log, then the worker."""
     code = 70
     try:
-        for sock in keep:
-            os.close(sock.detach())
-        for fd in pidfds:
-            os.close(fd)
+        for sock in sockets:
+            sock.detach()
         os.dup2(log, 1)
         os.dup2(log, 2)
         os.close(log)
@@ -227,11 +224,12 @@ def _worker(args: list[str], events: int, log: int, keep, pidfds) -> None:  # pr
 def main(argv: list[str]) -> None:  # pragma: no cover - the warm process
     iso.not_dumpable()
     control = socket.socket(fileno=int(argv[1]))
+    from .launcher import matplotlib_cache
+
+    source = matplotlib_cache()
     config = Path(tempfile.mkdtemp(prefix="course-mpl-"))  # matplotlib's: the grader's font list, no rc file
-    os.environ["MPLCONFIGDIR"], source = str(config), os.environ.get("MPLCONFIGDIR")
-    if source is None:
-        source = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "matplotlib")
-    for found in sorted(Path(source).glob("fontlist-v*.json"))[-4:]:
+    os.environ["MPLCONFIGDIR"] = str(config)
+    for found in sorted(source.glob("fontlist-v*.json"))[-4:]:
         try:
             (config / found.name).write_bytes(found.read_bytes())
         except OSError:

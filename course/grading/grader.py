@@ -465,7 +465,7 @@ def grade(
     ``sources`` (from :func:`read_sources`) are the exercise sources read beforehand: a class is
     graded against the sources as they were when grading began, whatever a submission does to the
     files on disk. ``plan`` is the sandbox (:func:`course.grading.isolation.probe`, run if None);
-``server`` the class's warm process (:mod:`course.grading.forkserver`), if any.
+    ``server`` the class's warm process (:mod:`course.grading.forkserver`), if any.
     """
     started = time.monotonic()
     graded_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
@@ -666,12 +666,8 @@ def grade_many(paths: list[Path], *, jobs: int | None = None, plan: isolation.Pl
 def _instructor_imports(sources: dict) -> list[str]:
     """The modules the exercises' own code cells import at their top level (the instructor's
     cells: the locked ones, the checks, the solutions), for the warm process to import once."""
-    found: list[str] = []
-    for source in sources.values():
-        cells = [(i, fmt.grade_id(c), c.get("source", "")) for i, c in enumerate(source["cells"])
-                 if c.get("cell_type") == "code"]
-        found.extend(m for m in _imports(code for _, _, code in cells) if m not in found)
-    return found[:40]
+    codes = (c.get("source", "") for source in sources.values() for c in source["cells"] if c.get("cell_type") == "code")
+    return _imports(codes)[:40]
 
 
 def _cell(text) -> str:

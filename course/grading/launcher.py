@@ -26,6 +26,12 @@ CHANNELS = ("shell", "iopub", "stdin", "control", "hb")
 MAX_SOCKET_PREFIX = 100  # a Unix socket's path holds at most 107 bytes; the channels add "-1" ... "-5"
 
 
+def matplotlib_cache() -> Path:
+    """The folder of this process's matplotlib font list (MPLCONFIGDIR, else the XDG cache's)."""
+    config = os.environ.get("MPLCONFIGDIR")
+    return Path(config) if config else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "matplotlib"
+
+
 def kernel_environment(setup: dict) -> dict:
     """The kernel's whole environment: nothing of the grader's (an allowlist, not a filter)."""
     return {
@@ -241,11 +247,5 @@ def _grow(pipe: int) -> None:  # pragma: no cover - runs in the seed
     os.chdir(os.path.join(setup["scratch"], "tmp"))
     from . import sandbox
 
-    try:
-        options = sandbox.prepare(setup, order["options"])
-    except Exception as exc:  # noqa: BLE001 - one line for the worker's log, then no kernel
-        print(f"sandbox set-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-        sys.stderr.flush()
-        os._exit(70)
-    sandbox.run_kernel(options)
+    sandbox.start(setup, order["options"])
     os._exit(0)

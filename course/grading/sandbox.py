@@ -213,12 +213,24 @@ def main() -> None:
     """The launcher's entry point: the set-up from ``COURSE_SANDBOX``, the kernel's options from argv."""
     try:
         setup = json.loads(os.environ.pop("COURSE_SANDBOX"))
-        argv = prepare(setup, sys.argv[1:])
+    except Exception as exc:  # noqa: BLE001
+        _failed(exc)
+    start(setup, sys.argv[1:])
+
+
+def start(setup: dict, argv: list[str]) -> None:
+    """:func:`prepare`, then the kernel; a set-up that fails is one line in the log, and no kernel."""
+    try:
+        options = prepare(setup, argv)
     except Exception as exc:  # noqa: BLE001 - one line for the worker's log, then no kernel
-        print(f"sandbox set-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-        sys.stderr.flush()
-        os._exit(70)
-    run_kernel(argv)
+        _failed(exc)
+    run_kernel(options)
+
+
+def _failed(exc: Exception) -> None:
+    print(f"sandbox set-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+    sys.stderr.flush()
+    os._exit(70)
 
 
 def run_kernel(argv: list[str]) -> None:

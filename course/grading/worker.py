@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 from . import isolation as iso
-from .launcher import MAX_FILE_BYTES, KernelProcess, KernelSeed
+from .launcher import MAX_FILE_BYTES, KernelProcess, KernelSeed, matplotlib_cache
 
 # Imported only once the kernel is launched (jupyter_client, zmq, numpy; see main): course.grading.kernel
 
@@ -80,8 +80,7 @@ class Sandbox:
         else may write; a fresh copy for each submission. The paths made, for their owner."""
         if not (self.plan.own_user or self.plan.namespaces):
             return []
-        config = os.environ.get("MPLCONFIGDIR")
-        folder = Path(config) if config else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "matplotlib"
+        folder = matplotlib_cache()
         try:
             info = folder.lstat()
             if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.geteuid() or info.st_mode & 0o022:
